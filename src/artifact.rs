@@ -85,12 +85,22 @@ impl ModelArtifact {
         if format != FORMAT {
             return Err(ArtifactError::Format { file: path.into(), found: format.to_string() });
         }
-        let version = v.get("format_version").and_then(|f| f.as_u64()).unwrap_or(0) as u32;
+        let invalid =
+            |field: &str, message: String| ArtifactError::Invalid { file: path.into(), field: field.into(), message };
+        let version = match v.get("format_version") {
+            None => return Err(invalid("format_version", "missing".into())),
+            Some(x) => x
+                .as_u64()
+                .and_then(|n| u32::try_from(n).ok())
+                .ok_or_else(|| invalid("format_version", format!("must be a non-negative integer, got {x}")))?,
+        };
         if version != FORMAT_VERSION {
             return Err(ArtifactError::Version { file: path.into(), found: version });
         }
-        let a: ModelArtifact = serde_json::from_value(v)
-            .map_err(|e| ArtifactError::Parse { file: path.into(), message: e.to_string() })?;
+        let a = ModelArtifact::deserialize(&v).map_err(|e| match failing_field(&v) {
+            Some((field, message)) => invalid(&field, message),
+            None => ArtifactError::Parse { file: path.into(), message: e.to_string() },
+        })?;
         a.validate(path)?;
         Ok(a)
     }
@@ -119,4 +129,58 @@ impl ModelArtifact {
         }
         Ok(())
     }
+}
+
+/// The dotted name of the first field of an artifact that does not deserialize, with the
+/// error (serde_json's own errors from a `Value` name neither the field nor its parent).
+/// `None` when every field checked here is fine (the error is then about the top level).
+fn failing_field(v: &serde_json::Value) -> Option<(String, String)> {
+    use crate::statespace::{rows, Signal, Trim};
+    type Check = fn(&serde_json::Value) -> Option<String>;
+    type Fields = &'static [(&'static str, Check)];
+    fn de<T: serde::de::DeserializeOwned>(v: &serde_json::Value) -> Option<String> {
+        T::deserialize(v).err().map(|e| e.to_string())
+    }
+    fn matrix(v: &serde_json::Value) -> Option<String> {
+        rows::deserialize(v).err().map(|e| e.to_string())
+    }
+    let provenance: Fields = &[
+        ("case", de::<String>),
+        ("case_dir", de::<String>),
+        ("case_hash", de::<String>),
+        ("scenario", de::<String>),
+        ("modes", de::<Vec<String>>),
+        ("n_lag_states", de::<usize>),
+        ("fit_method", de::<Option<String>>),
+        ("lag_roots", de::<Vec<f64>>),
+        ("fit_max_error", de::<Option<f64>>),
+        ("generator", de::<String>),
+    ];
+    let model: Fields = &[
+        ("a", matrix),
+        ("b", matrix),
+        ("c", matrix),
+        ("d", matrix),
+        ("states", de::<Vec<Signal>>),
+        ("inputs", de::<Vec<Signal>>),
+        ("outputs", de::<Vec<Signal>>),
+        ("surfaces", de::<Vec<String>>),
+        ("scenario", de::<String>),
+        ("trim", de::<Trim>),
+    ];
+    let sections: [(&str, Fields, Check); 2] =
+        [("provenance", provenance, de::<Provenance>), ("model", model, de::<ContinuousModel>)];
+    for (section, fields, whole) in sections {
+        let Some(sv) = v.get(section) else { continue };
+        for (key, check) in fields {
+            if let Some(message) = sv.get(*key).and_then(check) {
+                return Some((format!("{section}.{key}"), message));
+            }
+        }
+        // A missing or unknown field: serde's message names it.
+        if let Some(message) = whole(sv) {
+            return Some((section.to_string(), message));
+        }
+    }
+    None
 }

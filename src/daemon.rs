@@ -325,7 +325,14 @@ pub fn load_model(args: &RunArgs, cfg: &PlantConfig) -> Result<(ModelArtifact, P
     match path {
         Some(p) if p.exists() => Ok((ModelArtifact::read(&p)?, p, false)),
         Some(p) if args.model.is_none() && normalize(&p) == normalize(&default_model_path()) => bundled(),
-        Some(p) => bail!("model file {} does not exist (make one with `aeroplant assemble ... -o FILE`)", p.display()),
+        Some(p) if args.model.is_some() => {
+            bail!("--model {}: file does not exist (make one with `aeroplant assemble ... -o FILE`)", p.display())
+        }
+        Some(p) => bail!(
+            "{}: model: file {} does not exist (make one with `aeroplant assemble ... -o FILE`)",
+            cfg.source,
+            p.display()
+        ),
         None => bundled(),
     }
 }
@@ -390,20 +397,29 @@ impl Daemon {
         iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
         let mut r = resolve(args)?;
         let (artifact, model_path, bundled) = load_model(args, &r.config)?;
-        if bundled && !r.config.allow_unstable {
+        let note = bundled && !r.config.allow_unstable;
+        if note {
             r.config.allow_unstable = true;
+        }
+        let d = Self::start_with(args, r, artifact, model_path)?;
+        if note {
+            // After a successful start only: an error stays the one line on stderr.
             eprintln!(
                 "aeroplant: note: the bundled male-uav model is open-loop unstable (slow mode); allow_unstable set"
             );
         }
-        Self::start_with(args, r, artifact, model_path)
+        Ok(d)
     }
 
     /// As [`start`](Self::start) with an already resolved configuration and model.
     pub fn start_with(args: &RunArgs, r: Resolved, artifact: ModelArtifact, model_path: PathBuf) -> Result<Self> {
         iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
         let cfg = &r.config;
-        let plant = cfg.build_plant(&artifact.model).map_err(|e| anyhow!("{}: {e}", cfg.source))?;
+        let plant = cfg.build_plant(&artifact.model).map_err(|e| match e {
+            // Config errors name the file and key already.
+            crate::runtime::config::BuildError::Config(e) => anyhow!("{e}"),
+            e => anyhow!("{}: model {}: {e}", cfg.source, model_path.display()),
+        })?;
         let keys = aeroplant_proto::keys::PlantKeys::new(&cfg.plant_id)?;
         let wire = Arc::new(Wire::new(keys, &plant, cfg.mode, &artifact.model_hash())?);
 

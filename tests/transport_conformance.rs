@@ -233,6 +233,102 @@ fn status_counters<T: Transport>(c: &mut PlantClient<T>) {
     assert_eq!(c.step(&zero(c)).expect("step").step_index, k + 1);
 }
 
+/// Truncated and oversized payloads are decode rejections; the plant still steps exactly once
+/// per good command afterwards.
+fn malformed_payloads<T: Transport>(c: &mut PlantClient<T>) {
+    let b = counters(c);
+    c.transport().send_malformed(Malformed::Truncated).expect("send");
+    wait_counter(c, "rejected_decode (truncated)", |s| s.counters.rejected_decode == b.rejected_decode + 1);
+    c.transport().send_malformed(Malformed::Oversized).expect("send");
+    let s = wait_counter(c, "rejected_decode (oversized)", |s| s.counters.rejected_decode == b.rejected_decode + 2);
+    assert_eq!(s.counters.commands_accepted, b.commands_accepted);
+    let k = c.latest_state(TIMEOUT).expect("state").step_index;
+    assert_eq!(c.step(&zero(c)).expect("step").step_index, k + 1);
+}
+
+/// Command flood: 1000 commands for the current step while paused, then resume: exactly one
+/// step, the newest command applied, none of the superseded ones counted as a rejection. Then
+/// 1000 commands for a past step while running: refused as stale (each one counted once at
+/// most), the plant steps exactly once per good command in between and after.
+fn command_flood<T: Transport>(c: &mut PlantClient<T>) {
+    const N: usize = 1000;
+    let k = c.latest_state(TIMEOUT).expect("state").step_index;
+    let b = counters(c);
+    assert!(c.pause().expect("pause").ok);
+    c.wait_state(|s| s.has(flags::PAUSED), TIMEOUT).expect("paused");
+    let u = zero(c);
+    let mut last = 0;
+    for i in 0..N {
+        let mut d = u.clone();
+        d[0] = 1e-4 * (i % 100) as f64;
+        last = c.send_for_step(k, &d).expect("send").seq;
+    }
+    assert!(c.resume().expect("resume").ok);
+    let s = c.wait_state(|s| s.step_index == k + 1, TIMEOUT).expect("state k+1");
+    assert_eq!(s.cmd_seq_applied, last, "latest wins after a flood");
+    let a = c.wait_status(|st| st.step_index == k + 1).expect("status").counters;
+    assert_eq!(a.commands_accepted, b.commands_accepted + 1);
+    assert_eq!((a.rejected_duplicate, a.rejected_stale), (b.rejected_duplicate, b.rejected_stale));
+
+    // Stale flood while running, interleaved with real steps.
+    let mut k = k + 1;
+    for round in 0..4 {
+        for _ in 0..N / 4 {
+            let seq = c.next_seq();
+            let cmd = Command { step_index: k - 1, seq, t_send_ns: monotonic_ns(), deflections_rad: u.clone() };
+            c.send_command(&cmd).expect("send stale");
+        }
+        let s = c.step(&u).unwrap_or_else(|e| panic!("step in flood round {round}: {e}"));
+        assert_eq!(s.step_index, k + 1, "one step per good command during a flood");
+        k += 1;
+    }
+    let a2 = c.wait_status(|st| st.step_index == k).expect("status").counters;
+    let stale = a2.rejected_stale - a.rejected_stale;
+    assert!(stale >= 1 && stale <= N as u64, "stale rejections {stale} of {N}");
+    assert_eq!(a2.commands_accepted, a.commands_accepted + 4);
+}
+
+/// Control flood: 300 requests back to back. The first burst is served, the rest refused as
+/// rate limited and counted; stepping is unaffected; after the bucket refills a request is
+/// served again.
+fn control_flood<T: Transport>(c: &mut PlantClient<T>) {
+    const N: u64 = 300;
+    let b = counters(c);
+    let (mut ok, mut limited) = (0u64, 0u64);
+    for _ in 0..N {
+        let r = c.control_raw(br#"{"op":"resume"}"#).expect("reply");
+        if r.ok {
+            ok += 1;
+        } else {
+            assert!(r.reason.starts_with("rate limited"), "{}", r.reason);
+            limited += 1;
+        }
+    }
+    assert!(limited > 0 && ok >= 1, "ok {ok}, limited {limited}");
+    let k = c.latest_state(TIMEOUT).expect("state").step_index;
+    assert_eq!(c.step(&zero(c)).expect("step during the flood's aftermath").step_index, k + 1);
+    let seen = std::cell::Cell::new((0, 0, 0));
+    let a = c
+        .wait_status(|s| {
+            seen.set((s.counters.control_ok, s.counters.control_refused, s.counters.control_rate_limited));
+            s.counters.control_rate_limited == b.control_rate_limited + limited
+        })
+        .unwrap_or_else(|e| {
+            panic!(
+                "{}: control_rate_limited: {e}; client saw ok {ok} limited {limited}, plant (ok, refused, limited) \
+                 went from {:?} to {:?}",
+                c.transport().name(),
+                (b.control_ok, b.control_refused, b.control_rate_limited),
+                seen.get()
+            )
+        })
+        .counters;
+    assert_eq!(a.control_ok, b.control_ok + ok);
+    assert_eq!(a.control_refused, b.control_refused + limited);
+    std::thread::sleep(Duration::from_millis(400)); // > CONTROL_BURST / CONTROL_RATE_HZ
+    assert!(c.control_raw(br#"{"op":"resume"}"#).expect("reply").ok, "served again after the refill");
+}
+
 fn suite<T: Transport>(t: T, d: &Daemon) {
     let mut c = PlantClient::connect(t, TIMEOUT).expect("connect");
     info_roundtrip(&mut c, d);
@@ -242,6 +338,9 @@ fn suite<T: Transport>(t: T, d: &Daemon) {
     controls(&mut c);
     refusals(&mut c);
     status_counters(&mut c);
+    malformed_payloads(&mut c);
+    command_flood(&mut c);
+    control_flood(&mut c);
 }
 
 #[test]

@@ -64,8 +64,13 @@ pub struct Counters {
     pub rejected_future_step: u64,
     /// Control requests carried out.
     pub control_ok: u64,
-    /// Control requests refused (bad JSON, not allowed in this mode, unknown name...).
+    /// Control requests refused (bad JSON, not allowed in this mode, unknown name...,
+    /// and the rate-limited ones below).
     pub control_refused: u64,
+    /// Subset of `control_refused`: requests beyond the plant's control rate limit (a flood).
+    /// Added within v1 (older plants omit it: decodes as 0).
+    #[serde(default)]
+    pub control_rate_limited: u64,
 }
 
 /// Step-timing statistics (free-running; zeros in lockstep). `lateness` = wake-up time minus

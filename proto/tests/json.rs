@@ -52,6 +52,7 @@ fn status() -> Status {
             rejected_future_step: 8,
             control_ok: 9,
             control_refused: 10,
+            control_rate_limited: 11,
         },
         timing: Timing {
             lateness_p50_ns: 30_000,
@@ -66,7 +67,7 @@ fn status() -> Status {
     }
 }
 
-const STATUS_JSON: &str = r#"{"plant_id":"plant0","step_index":1500,"sim_time_s":1.5,"mode":"free_running","paused":false,"diverged":false,"watchdog_active":true,"counters":{"commands_accepted":1490,"rejected_stale":1,"rejected_duplicate":2,"rejected_nonfinite":3,"rejected_length":4,"rejected_range":5,"rejected_decode":6,"rejected_version":7,"rejected_future_step":8,"control_ok":9,"control_refused":10},"timing":{"lateness_p50_ns":30000,"lateness_p99_ns":90000,"lateness_p999_ns":2000000,"lateness_max_ns":5000000,"deadline_misses":12,"overruns":13,"compute_p50_ns":3000,"compute_max_ns":40000}}"#;
+const STATUS_JSON: &str = r#"{"plant_id":"plant0","step_index":1500,"sim_time_s":1.5,"mode":"free_running","paused":false,"diverged":false,"watchdog_active":true,"counters":{"commands_accepted":1490,"rejected_stale":1,"rejected_duplicate":2,"rejected_nonfinite":3,"rejected_length":4,"rejected_range":5,"rejected_decode":6,"rejected_version":7,"rejected_future_step":8,"control_ok":9,"control_refused":10,"control_rate_limited":11},"timing":{"lateness_p50_ns":30000,"lateness_p99_ns":90000,"lateness_p999_ns":2000000,"lateness_max_ns":5000000,"deadline_misses":12,"overruns":13,"compute_p50_ns":3000,"compute_max_ns":40000}}"#;
 
 #[test]
 fn info_golden_json() {
@@ -96,6 +97,17 @@ fn status_golden_json() {
     let b = encode_json(&status()).unwrap();
     assert_eq!(std::str::from_utf8(&b).unwrap(), STATUS_JSON);
     assert_eq!(decode_json::<Status>(STATUS_JSON.as_bytes()).unwrap(), status());
+}
+
+/// `control_rate_limited` was added within v1: a Status of an older plant (no such key) still
+/// decodes, as 0.
+#[test]
+fn status_without_rate_limited_counter_decodes() {
+    let old = STATUS_JSON.replace(r#","control_rate_limited":11"#, "");
+    assert_ne!(old, STATUS_JSON);
+    let s = decode_json::<Status>(old.as_bytes()).unwrap();
+    assert_eq!(s.counters.control_rate_limited, 0);
+    assert_eq!(s.counters.control_refused, 10);
 }
 
 #[test]

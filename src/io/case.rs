@@ -303,7 +303,7 @@ fn read_text(path: &Path) -> Result<String, CaseError> {
 
 /// Section header (`[a.b]` or `[[a]]`) in force at byte offset `pos` (the line holding `pos`
 /// included), the 1-based line, and the key assigned on that line, if any.
-fn locate(text: &str, pos: usize) -> (Option<String>, usize, Option<String>) {
+pub(crate) fn locate(text: &str, pos: usize) -> (Option<String>, usize, Option<String>) {
     let pos = pos.min(text.len());
     let line_end = text[pos..].find('\n').map(|i| pos + i).unwrap_or(text.len());
     let upto = &text[..line_end];
@@ -327,7 +327,10 @@ fn locate(text: &str, pos: usize) -> (Option<String>, usize, Option<String>) {
 }
 
 fn toml_error(file: &Path, text: &str, e: toml::de::Error) -> CaseError {
-    let (section, line, key) = e.span().map(|s| locate(text, s.start)).unwrap_or((None, 0, None));
+    // An empty span at 0 or one over the whole document (a missing top-level table) has no
+    // useful line.
+    let span = e.span().filter(|s| !(s.start == 0 && (s.end == 0 || s.end >= text.trim_end().len())));
+    let (section, line, key) = span.map(|s| locate(text, s.start)).unwrap_or((None, 0, None));
     let mut location = match section {
         Some(s) => format!("[{s}]"),
         None => "top level".to_string(),
@@ -389,11 +392,50 @@ impl Check<'_> {
     }
 }
 
-/// Load and validate a case directory (`manifest.toml`, optional `derivatives.toml`).
+/// Load and validate a case directory (`manifest.toml`, optional `derivatives.toml`). The
+/// `[structure]` and `[aero]` files are read too (their bytes extend `content_hash`); one that
+/// cannot be read is an error naming the manifest and the key (`[structure] file`).
 pub fn load_case(dir: &Path) -> Result<Case, CaseError> {
     let manifest_path = dir.join("manifest.toml");
     let text = read_text(&manifest_path)?;
-    let raw: RawManifest = parse_toml(&manifest_path, &text)?;
+    let (mut case, mut hasher) =
+        validate_case(dir, &text, |deriv_path| deriv_path.exists().then(|| read_text(deriv_path)))?;
+    let extras = case.structure.iter().map(|s| ("[structure] file", &s.file));
+    for (key, extra) in extras.chain(case.aero.iter().map(|a| ("[aero] file", &a.file))) {
+        // A file the manifest names but that cannot be read: the manifest's key is the error.
+        let bytes = std::fs::read(extra)
+            .map_err(|e| CaseError::invalid(&manifest_path, key, format!("cannot read {}: {e}", extra.display())))?;
+        hasher.update(extra.file_name().map(|n| n.as_encoded_bytes()).unwrap_or_default());
+        hasher.update(b"\0");
+        hasher.update(&bytes);
+    }
+    case.content_hash = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect::<String>();
+    Ok(case)
+}
+
+/// Validate a case given as text, without touching the file system: `manifest` is the content
+/// of `dir/manifest.toml`, `derivatives` that of `dir/derivatives.toml` (`None`: no such file).
+/// `dir` only names the files in errors and resolves the `[structure]` / `[aero]` file paths,
+/// which are neither read nor checked here. Same checks, order and errors as [`load_case`]
+/// (but for the readability of those files);
+/// `content_hash` covers the two texts only ([`load_case`] also hashes the OP4 files it reads,
+/// so the hashes agree for derivatives-only cases).
+pub fn parse_case(dir: &Path, manifest: &str, derivatives: Option<&str>) -> Result<Case, CaseError> {
+    let (mut case, hasher) = validate_case(dir, manifest, |_| derivatives.map(|d| Ok(d.to_string())))?;
+    case.content_hash = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect::<String>();
+    Ok(case)
+}
+
+/// The body of [`load_case`] / [`parse_case`]: `text` is the manifest, `read_derivatives` gives
+/// the derivatives file's text (`None` if there is none), asked for only once the manifest is
+/// valid. Returns the case with an empty `content_hash` and the hasher fed so far.
+fn validate_case(
+    dir: &Path,
+    text: &str,
+    read_derivatives: impl FnOnce(&Path) -> Option<Result<String, CaseError>>,
+) -> Result<(Case, Sha256), CaseError> {
+    let manifest_path = dir.join("manifest.toml");
+    let raw: RawManifest = parse_toml(&manifest_path, text)?;
     let ck = Check { file: &manifest_path };
 
     let mut hasher = Sha256::new();
@@ -499,12 +541,12 @@ pub fn load_case(dir: &Path) -> Result<Case, CaseError> {
         validate_modes(&ck, raw_modes)?
     };
     let structure = raw.structure.as_ref().map(|s| validate_structure(&ck, dir, s, modes.len())).transpose()?;
-    let aero = raw.aero.as_ref().map(|a| validate_aero(&ck, dir, a, &text)).transpose()?;
+    let aero = raw.aero.as_ref().map(|a| validate_aero(&ck, dir, a, text)).transpose()?;
 
     // derivatives.toml
     let deriv_path = dir.join("derivatives.toml");
-    let derivatives = if deriv_path.exists() {
-        let dtext = read_text(&deriv_path)?;
+    let derivatives = if let Some(dtext) = read_derivatives(&deriv_path) {
+        let dtext = dtext?;
         hasher.update(b"derivatives.toml\0");
         hasher.update(dtext.as_bytes());
         let d = load_derivatives(&deriv_path, &dtext, &surfaces)?;
@@ -531,16 +573,7 @@ pub fn load_case(dir: &Path) -> Result<Case, CaseError> {
         None
     };
 
-    for extra in structure.iter().map(|s| &s.file).chain(aero.iter().map(|a| &a.file)) {
-        if let Ok(bytes) = std::fs::read(extra) {
-            hasher.update(extra.file_name().map(|n| n.as_encoded_bytes()).unwrap_or_default());
-            hasher.update(b"\0");
-            hasher.update(&bytes);
-        }
-    }
-    let content_hash = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect::<String>();
-
-    Ok(Case {
+    let case = Case {
         dir: dir.to_path_buf(),
         name: raw.model.name.clone(),
         flight,
@@ -552,8 +585,9 @@ pub fn load_case(dir: &Path) -> Result<Case, CaseError> {
         derivatives_only,
         structure,
         aero,
-        content_hash,
-    })
+        content_hash: String::new(),
+    };
+    Ok((case, hasher))
 }
 
 fn validate_mass(ck: &Check, m: &RawMass) -> Result<MassProps, CaseError> {
@@ -865,4 +899,55 @@ fn load_derivatives(path: &Path, text: &str, surfaces: &[String]) -> Result<Deri
     }
     d.absent_optional = absent;
     Ok(d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fixture(rel: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+    }
+
+    /// `Case` has no `PartialEq`: compare its serialization (every field).
+    fn json(case: &Case) -> serde_json::Value {
+        serde_json::to_value(case).unwrap()
+    }
+
+    /// `parse_case` on the files' texts gives what `load_case` gives on the directory.
+    fn both(dir: &Path) -> Option<(Result<Case, CaseError>, Result<Case, CaseError>)> {
+        let manifest = std::fs::read_to_string(dir.join("manifest.toml")).ok()?;
+        let derivs = dir.join("derivatives.toml");
+        let derivs = derivs.exists().then(|| std::fs::read_to_string(derivs).unwrap());
+        Some((load_case(dir), parse_case(dir, &manifest, derivs.as_deref())))
+    }
+
+    #[test]
+    fn parse_case_matches_load_case_on_good_cases() {
+        // Derivatives-only: identical, content hash included.
+        let dir = fixture("tests/fixtures/cases/navion");
+        let (loaded, parsed) = both(&dir).unwrap();
+        assert_eq!(json(&loaded.unwrap()), json(&parsed.unwrap()));
+        // Modal case with OP4 files: identical but for the hash, which load_case extends with them.
+        for case in ["config/cases/bah_plane", "config/cases/male-uav"] {
+            let (loaded, parsed) = both(&fixture(case)).unwrap();
+            let (loaded, mut parsed) = (loaded.unwrap(), parsed.unwrap());
+            assert_ne!(loaded.content_hash, parsed.content_hash, "{case}");
+            parsed.content_hash = loaded.content_hash.clone();
+            assert_eq!(json(&loaded), json(&parsed), "{case}");
+        }
+    }
+
+    #[test]
+    fn parse_case_matches_load_case_on_bad_cases() {
+        let mut compared = 0;
+        for entry in std::fs::read_dir(fixture("tests/fixtures/bad_cases")).unwrap() {
+            let dir = entry.unwrap().path();
+            let Some((loaded, parsed)) = both(&dir) else { continue };
+            let (loaded, parsed) = (loaded.unwrap_err().to_string(), parsed.unwrap_err().to_string());
+            assert_eq!(loaded, parsed, "{}", dir.display());
+            compared += 1;
+        }
+        assert!(compared >= 15, "only {compared} bad cases compared");
+    }
 }

@@ -612,10 +612,20 @@ impl<'a> BinReader<'a> {
         let Some(len) = read_uint(self.bytes, at, m, self.fmt.big) else {
             return Err(format!("file ends inside the {m}-byte record marker (file has {total} bytes)"));
         };
-        let len_us = usize::try_from(len)
-            .ok()
-            .filter(|&l| l <= total)
-            .ok_or_else(|| format!("record length {len} is larger than the whole file ({total} bytes)"))?;
+        // A marker that only makes sense in the other byte order: say so (mixed endianness).
+        let other_order =
+            |at: usize, what: &str, fits: &dyn Fn(u64) -> bool| match read_uint(self.bytes, at, m, !self.fmt.big) {
+                Some(s) if fits(s) => format!(
+                    "; read {} it is {s}: {what} in the other byte order than the file's first \
+                     header (mixed endianness)",
+                    if self.fmt.big { "little-endian" } else { "big-endian" }
+                ),
+                _ => String::new(),
+            };
+        let len_us = usize::try_from(len).ok().filter(|&l| l <= total).ok_or_else(|| {
+            let hint = other_order(at, "a record", &|s| s <= (total - at) as u64);
+            format!("record length {len} is larger than the whole file ({total} bytes){hint}")
+        })?;
         let start = at + m;
         let end = start + len_us;
         let Some(payload) = self.bytes.get(start..end) else {
@@ -628,10 +638,11 @@ impl<'a> BinReader<'a> {
         match read_uint(self.bytes, end, m, self.fmt.big) {
             Some(t) if t == len => {}
             Some(t) => {
+                let hint = other_order(end, "the trailing marker", &|s| s == len);
                 return Err(format!(
                     "trailing record marker {t} at byte {end} does not match the leading marker \
-                     {len}: wrong record length"
-                ))
+                     {len}: wrong record length{hint}"
+                ));
             }
             None => {
                 return Err(format!(
@@ -665,7 +676,8 @@ impl<'a> BinReader<'a> {
         // Peek at the name for the error message even when the record is damaged.
         let name_at = hdr_at + self.fmt.msize + 4 * w;
         if let Some(nb) = self.bytes.get(name_at..name_at + 2 * w) {
-            ctx.name = decode_name(nb);
+            // Only a printable name: a damaged record shows `?`, not stray bytes.
+            ctx.name = Some(decode_name(nb)).filter(|n| n.bytes().all(|b| b.is_ascii_graphic())).unwrap_or_default();
         }
         let (_, payload) = self.record().map_err(|r| ctx.err(hdr_rec.clone(), Op4Location::Byte(hdr_at), r))?;
         let expect = 6 * w;
@@ -713,7 +725,10 @@ impl<'a> BinReader<'a> {
                 ));
             }
             // Name the record by its ICOL when that word is there, even if the record is bad.
-            let icol_peek = read_int(self.bytes, rec_at + self.fmt.msize, w, self.fmt.big);
+            // (Not when the marker cannot be a record length here: the word is then garbage too.)
+            let plausible = read_uint(self.bytes, rec_at, self.fmt.msize, self.fmt.big)
+                .is_some_and(|l| l <= self.bytes.len() as u64);
+            let icol_peek = read_int(self.bytes, rec_at + self.fmt.msize, w, self.fmt.big).filter(|_| plausible);
             let rec_name = match icol_peek {
                 Some(c) if c == ncols as i64 + 1 => format!("end-of-matrix record at byte {rec_at}"),
                 Some(c) => format!("column {c} record at byte {rec_at}"),

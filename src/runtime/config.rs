@@ -378,12 +378,27 @@ fn resolve(base: &Path, p: &str) -> PathBuf {
     }
 }
 
+/// A TOML syntax, type or unknown-key error on one line: `[section] key (line N): message`
+/// (the parser's own rendering spans several lines with a source excerpt).
+fn parse_error(file: &str, text: &str, e: &toml::de::Error) -> ConfigError {
+    let mut at = Vec::new();
+    // (An empty span at 0 or one over the whole document, e.g. a missing key, has no useful line.)
+    if let Some(span) = e.span().filter(|s| !(s.start == 0 && (s.end == 0 || s.end >= text.trim_end().len()))) {
+        let (section, line, key) = crate::io::case::locate(text, span.start);
+        at.extend(section.map(|s| format!("[{s}]")));
+        at.extend(key);
+        at.push(if at.is_empty() { format!("line {line}") } else { format!("(line {line})") });
+    }
+    let message = e.message().replace('\n', " ");
+    let message = if at.is_empty() { message } else { format!("{}: {message}", at.join(" ")) };
+    ConfigError::Parse { file: file.to_string(), message }
+}
+
 /// Parses and validates config text. `file` names the source in messages (use the file name,
 /// e.g. `plant.toml`); relative paths in the file are resolved against `base_dir`.
 pub fn parse_config(text: &str, file: &str, base_dir: &Path) -> Result<PlantConfig, ConfigError> {
     let ctx = Ctx { file };
-    let raw: RawConfig =
-        toml::from_str(text).map_err(|e| ConfigError::Parse { file: file.to_string(), message: e.to_string() })?;
+    let raw: RawConfig = toml::from_str(text).map_err(|e| parse_error(file, text, &e))?;
 
     let plant_id = raw.plant_id.unwrap_or_else(|| "plant0".to_string());
     check_plant_id(&ctx, &plant_id)?;

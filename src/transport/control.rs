@@ -12,6 +12,12 @@
 //!   restarts at 0 while the runtime's keeps counting).
 //! * `step` is refused with a reason: the runtime has no such operation (see the report).
 //!
+//! * A flood is refused before it reaches the runtime: a token bucket of
+//!   [`CONTROL_BURST`] requests refilled at [`CONTROL_RATE_HZ`] per second admits requests;
+//!   beyond it the reply is `{"ok":false,"reason":"rate limited: ..."}`, counted in
+//!   `control_refused` and `control_rate_limited`. A refusal costs microseconds and takes no
+//!   runtime slot, so a flood cannot starve the real-time thread or queue up behind it.
+//!
 //! [`ControlBroker`] (any thread, serialised by a mutex) talks to [`ControlPort`] (the runtime's
 //! [`ControlSource`], on the real-time thread) through two wait-free SPSC rings. The broker waits
 //! for the replies at most [`ControlBroker::timeout`]; a paused runtime still answers (controls are
@@ -29,6 +35,38 @@ use crate::runtime::{ControlOp, ControlReply, ControlRequest, ControlSource, Fix
 
 const RING: usize = 64;
 
+/// Control requests admitted back to back before the rate limit applies.
+pub const CONTROL_BURST: f64 = 32.0;
+/// Sustained control requests per second admitted (no legitimate controller needs more: a
+/// reset, an initial condition, a pause now and then).
+pub const CONTROL_RATE_HZ: f64 = 100.0;
+
+/// Token bucket of the control path (see the module docs).
+struct Bucket {
+    tokens: f64,
+    last: Instant,
+}
+
+impl Bucket {
+    fn full() -> Self {
+        Self { tokens: CONTROL_BURST, last: Instant::now() }
+    }
+
+    /// Takes one token if there is one (refilling for the time since the last call).
+    fn take(&mut self) -> bool {
+        let now = Instant::now();
+        let refill = now.saturating_duration_since(self.last).as_secs_f64() * CONTROL_RATE_HZ;
+        self.tokens = (self.tokens + refill).min(CONTROL_BURST);
+        self.last = now;
+        if self.tokens >= 1.0 {
+            self.tokens -= 1.0;
+            true
+        } else {
+            false
+        }
+    }
+}
+
 struct BrokerInner {
     tx: Producer<ControlRequest>,
     rx: Consumer<ControlReply>,
@@ -40,6 +78,7 @@ struct BrokerInner {
 /// Protocol side of the control path (thread-safe; one request at a time).
 pub struct ControlBroker {
     inner: Mutex<BrokerInner>,
+    bucket: Mutex<Bucket>,
     wire: Arc<Wire>,
     /// Longest wait for the runtime's replies.
     pub timeout: Duration,
@@ -60,6 +99,7 @@ pub fn channel(wire: Arc<Wire>, timeout: Duration) -> (Arc<ControlBroker>, Contr
     let (rtx, rrx) = RingBuffer::new(RING);
     let broker = ControlBroker {
         inner: Mutex::new(BrokerInner { tx: qtx, rx: rrx, next_id: 1, ic: Vec::new() }),
+        bucket: Mutex::new(Bucket::full()),
         wire: wire.clone(),
         timeout,
     };
@@ -105,18 +145,47 @@ impl ControlBroker {
         r
     }
 
+    /// False (and counted) when the request exceeds the rate limit.
+    fn admit(&self) -> bool {
+        let ok = match self.bucket.lock() {
+            Ok(mut b) => b.take(),
+            Err(p) => p.into_inner().take(),
+        };
+        if !ok {
+            self.wire.counters.control_rate_limited.fetch_add(1, Ordering::Relaxed);
+        }
+        ok
+    }
+
+    fn rate_limited(&self) -> PReply {
+        self.refuse(&format!(
+            "rate limited: more than {CONTROL_BURST} control requests in a burst or {CONTROL_RATE_HZ}/s sustained; \
+             retry later"
+        ))
+    }
+
     /// Decodes and carries out one Control JSON payload. Never fails: a bad payload is a refusal.
     pub fn handle_json(&self, payload: &[u8]) -> PReply {
+        if !self.admit() {
+            return self.rate_limited();
+        }
         let r = match decode_json::<Control>(payload) {
-            Ok(c) => return self.handle(&c),
+            Ok(c) => return self.handle_admitted(&c),
             Err(e) => PReply::refused(format!("{e}")),
         };
         self.count(&r);
         r
     }
 
-    /// Carries out one Control request.
+    /// Carries out one Control request (rate limited like [`handle_json`](Self::handle_json)).
     pub fn handle(&self, c: &Control) -> PReply {
+        if !self.admit() {
+            return self.rate_limited();
+        }
+        self.handle_admitted(c)
+    }
+
+    fn handle_admitted(&self, c: &Control) -> PReply {
         let r = self.handle_inner(c);
         self.count(&r);
         r

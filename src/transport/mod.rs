@@ -79,6 +79,8 @@ pub struct TransportCounters {
     /// Control requests carried out / refused (counted per protocol request).
     pub control_ok: AtomicU64,
     pub control_refused: AtomicU64,
+    /// Subset of `control_refused`: beyond the control rate limit.
+    pub control_rate_limited: AtomicU64,
     /// States not handed to zenoh because its I/O ring was full.
     pub states_dropped: AtomicU64,
     /// Decoded commands received per transport.
@@ -430,6 +432,7 @@ impl Wire {
                 rejected_future_step: get(&c.future_step),
                 control_ok: get(&c.control_ok),
                 control_refused: get(&c.control_refused),
+                control_rate_limited: get(&c.control_rate_limited),
             },
             timing: Timing {
                 lateness_p50_ns: t.lateness_ns.p50,

@@ -463,6 +463,8 @@ pub fn check_rigid_roots(res: &AssemblyResult, roots: &[crate::analysis::Root]) 
     let n_rigid = asm.mode_kinds.iter().filter(|k| **k == ModeKind::Rigid).count();
     let expected = if asm.modal_from_stability.is_some() {
         4
+    } else if n_rigid == 0 {
+        0 // a purely elastic model (the SVD of an n×0 block is not defined)
     } else {
         // The rigid columns of the stiffness block −M̄⁻¹K̄ that are dependent (null space)
         // give zero roots: rigid count minus their numerical rank (SVD, relative tol 1e-6).

@@ -36,11 +36,20 @@ pub struct Iox2Options {
     pub open_timeout: Duration,
     /// Node name (shows up in `iox2 node list`).
     pub node_name: String,
+    /// Observer: subscribe to states and use info/status/control, but open no command
+    /// publisher (the plant admits at most `max_controllers` publishers, and a monitor should
+    /// not hold one of those slots). `send_command` then fails.
+    pub observer: bool,
 }
 
 impl Default for Iox2Options {
     fn default() -> Self {
-        Self { prefix: None, open_timeout: Duration::from_secs(10), node_name: "aeroplant-controller".into() }
+        Self {
+            prefix: None,
+            open_timeout: Duration::from_secs(10),
+            node_name: "aeroplant-controller".into(),
+            observer: false,
+        }
     }
 }
 
@@ -79,8 +88,8 @@ pub struct Iox2Transport {
     // Field order = drop order: ports before services before the node.
     state_sub: Subscriber<ipc::Service, StateSample, ()>,
     state_listener: Listener<ipc::Service>,
-    cmd_pub: Publisher<ipc::Service, CommandSample, ()>,
-    cmd_notifier: Notifier<ipc::Service>,
+    cmd_pub: Option<Publisher<ipc::Service, CommandSample, ()>>,
+    cmd_notifier: Option<Notifier<ipc::Service>>,
     info: RrClient,
     status: RrClient,
     control: RrClient,
@@ -140,8 +149,14 @@ impl Iox2Transport {
 
         let state_sub = state_svc.subscriber_builder().create().map_err(|e| ierr("state subscriber", e))?;
         let state_listener = state_ev.listener_builder().create().map_err(|e| ierr("state listener", e))?;
-        let cmd_pub = cmd_svc.publisher_builder().create().map_err(|e| ierr("command publisher", e))?;
-        let cmd_notifier = cmd_ev.notifier_builder().create().map_err(|e| ierr("command notifier", e))?;
+        let (cmd_pub, cmd_notifier) = if opts.observer {
+            (None, None)
+        } else {
+            (
+                Some(cmd_svc.publisher_builder().create().map_err(|e| ierr("command publisher", e))?),
+                Some(cmd_ev.notifier_builder().create().map_err(|e| ierr("command notifier", e))?),
+            )
+        };
         let client =
             |s: &iceoryx2::service::port_factory::request_response::PortFactory<ipc::Service, [u8], (), [u8], ()>| {
                 s.client_builder()
@@ -172,8 +187,11 @@ impl Iox2Transport {
 
     /// Publishes a raw CommandSample (no validation) and notifies.
     pub fn send_sample(&mut self, s: CommandSample) -> Result<(), ClientError> {
-        self.cmd_pub.send_copy(s).map_err(|e| ierr("send command", e))?;
-        self.cmd_notifier.notify().map_err(|e| ierr("notify command", e))?;
+        let (Some(p), Some(n)) = (&self.cmd_pub, &self.cmd_notifier) else {
+            return Err(ClientError::Iox2("send command: this client was opened as an observer".into()));
+        };
+        p.send_copy(s).map_err(|e| ierr("send command", e))?;
+        n.notify().map_err(|e| ierr("notify command", e))?;
         Ok(())
     }
 
@@ -211,7 +229,13 @@ impl Iox2Transport {
                     return Err(ClientError::Timeout(timeout, "an iceoryx2 response"));
                 }
                 if !pending.is_connected() {
-                    break; // server went away: resend (it may come back)
+                    // The server dropped the request: either it answered between the receive
+                    // above and this check (look once more, or the request would run twice),
+                    // or it went away (resend: it may come back).
+                    if let Some(r) = pending.receive().map_err(|e| ierr("receive response", e))? {
+                        return Ok(r.payload().to_vec());
+                    }
+                    break;
                 }
                 std::thread::sleep(Duration::from_micros(200));
             }
@@ -238,6 +262,8 @@ impl Transport for Iox2Transport {
         match what {
             Malformed::WrongVersion => s.version = 2,
             Malformed::Garbage => s.pad0 = 0xdead_beef,
+            Malformed::Truncated => s.len = crate::MAX_SURFACES as u32 + 1,
+            Malformed::Oversized => s.len = u32::MAX,
         }
         self.send_sample(s)
     }

@@ -84,6 +84,13 @@ pub enum Malformed {
     /// Bytes that are not a command at all (zenoh) / a sample with non-zero padding
     /// (iceoryx2); counted as `rejected_decode`.
     Garbage,
+    /// A valid command cut short in its deflection vector (zenoh) / a sample whose `len` claims
+    /// more deflections than the fixed array holds (iceoryx2); counted as `rejected_decode`.
+    Truncated,
+    /// A payload far beyond the largest valid command: 64 KiB (zenoh; also counted in the
+    /// Status' `transport.oversized`) / `len = u32::MAX` (iceoryx2, whose samples have a fixed
+    /// size); counted as `rejected_decode`.
+    Oversized,
 }
 
 /// What a controller needs from a transport. Every call is bounded by its timeout.

@@ -259,6 +259,16 @@ impl Transport for ZenohTransport {
                 b
             }
             Malformed::Garbage => b"this is not an aeroplant command".to_vec(),
+            Malformed::Truncated => {
+                let mut b = encode_command(&Command { deflections_rad: vec![0.0; 4], ..Command::default() })?;
+                b.truncate(b.len() - 5);
+                b
+            }
+            Malformed::Oversized => {
+                let mut b = encode_command(&Command::default())?;
+                b.resize(64 * 1024, 0xa5);
+                b
+            }
         };
         self.put_raw(bytes)
     }
