@@ -941,12 +941,25 @@ mod tests {
     #[test]
     fn parse_case_matches_load_case_on_bad_cases() {
         let mut compared = 0;
-        for entry in std::fs::read_dir(fixture("tests/fixtures/bad_cases")).unwrap() {
-            let dir = entry.unwrap().path();
-            let Some((loaded, parsed)) = both(&dir) else { continue };
-            let (loaded, parsed) = (loaded.unwrap_err().to_string(), parsed.unwrap_err().to_string());
-            assert_eq!(loaded, parsed, "{}", dir.display());
-            compared += 1;
+        for set in
+            ["tests/fixtures/bad_cases", "tests/fixtures/bad_inputs/manifest", "tests/fixtures/bad_inputs/derivatives"]
+        {
+            let Ok(entries) = std::fs::read_dir(fixture(set)) else { continue };
+            for entry in entries {
+                let dir = entry.unwrap().path();
+                let Some((loaded, parsed)) = both(&dir) else { continue };
+                // parse_case does not read the OP4 files, so only load_case sees them missing.
+                if let Err(CaseError::Invalid { key, message, .. }) = &loaded {
+                    if key.ends_with("] file") && message.starts_with("cannot read") && parsed.is_ok() {
+                        continue;
+                    }
+                }
+                // Same outcome, same error text.
+                let (loaded, parsed) = (loaded.map(|c| c.name), parsed.map(|c| c.name));
+                let (loaded, parsed) = (loaded.map_err(|e| e.to_string()), parsed.map_err(|e| e.to_string()));
+                assert_eq!(loaded, parsed, "{}", dir.display());
+                compared += 1;
+            }
         }
         assert!(compared >= 15, "only {compared} bad cases compared");
     }

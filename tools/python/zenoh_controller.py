@@ -161,8 +161,11 @@ def run(args) -> dict:
             r = p.control(req)
             if not r["ok"]:
                 raise RuntimeError(f"{req['op']} refused: {r['reason']}")
+        # The post-reset state: step 0 with the initial condition applied. A step-0 state
+        # published before the reset can still be in flight (zenoh keeps no history to compare
+        # seq against), so the initial condition itself identifies the right one.
         s = p.next_state(args.timeout)
-        while s["step_index"] != 0:  # the post-reset state
+        while not (s["step_index"] == 0 and abs(s["values"][i_theta] - args.theta0) < 1e-12):
             s = p.next_state(args.timeout)
     else:
         s = p.latest_state()
