@@ -415,11 +415,9 @@ impl Daemon {
     pub fn start_with(args: &RunArgs, r: Resolved, artifact: ModelArtifact, model_path: PathBuf) -> Result<Self> {
         iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
         let cfg = &r.config;
-        let plant = cfg.build_plant(&artifact.model).map_err(|e| match e {
-            // Config errors name the file and key already.
-            crate::runtime::config::BuildError::Config(e) => anyhow!("{e}"),
-            e => anyhow!("{}: model {}: {e}", cfg.source, model_path.display()),
-        })?;
+        let plant = cfg
+            .build_plant(&artifact.model)
+            .map_err(|e| anyhow!("{}", e.naming(&format!("{}: model {}", cfg.source, model_path.display()))))?;
         let keys = aeroplant_proto::keys::PlantKeys::new(&cfg.plant_id)?;
         let wire = Arc::new(Wire::new(keys, &plant, cfg.mode, &artifact.model_hash())?);
 

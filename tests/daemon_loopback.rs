@@ -15,7 +15,7 @@ mod harness;
 
 use std::time::Duration;
 
-use aeroplant_proto::client::{Iox2Options, Iox2Transport, PlantClient, Transport, ZenohOptions, ZenohTransport};
+use aeroplant_proto::client::{PlantClient, Transport, ZenohOptions, ZenohTransport};
 use aeroplant_proto::flags;
 use harness::{daemon, daemon_args, Names, Proc, TIMEOUT};
 
@@ -27,22 +27,11 @@ fn start(n: &Names, mode: &str, extra: &[&str]) -> Proc {
     d
 }
 
-fn zenoh(n: &Names) -> PlantClient<ZenohTransport> {
-    let t = ZenohTransport::open(&n.plant_id, &ZenohOptions::client(&n.endpoint())).expect("zenoh client");
-    PlantClient::connect(t, TIMEOUT).expect("connect over zenoh")
-}
-
-fn iox2(n: &Names) -> PlantClient<Iox2Transport> {
-    let o = Iox2Options { prefix: Some(n.prefix.clone()), ..Iox2Options::default() };
-    let t = Iox2Transport::open(&n.plant_id, &o).expect("iceoryx2 client");
-    PlantClient::connect(t, TIMEOUT).expect("connect over iceoryx2")
-}
+use harness::{iox2_client as iox2, zenoh_client as zenoh};
 
 /// SIGINT, exit status 0, the summary line; then no shared memory of the test's prefix.
-fn shutdown(mut d: Proc, sig: i32, name: &str) -> String {
-    d.signal(sig);
-    let (code, out, err) = d.wait_exit(Duration::from_secs(30));
-    assert_eq!(code, Some(0), "daemon exit status\nstdout:\n{out}\nstderr:\n{err}");
+fn shutdown(d: Proc, sig: i32, name: &str) -> String {
+    let out = harness::stop_daemon(d, sig);
     assert!(out.contains(&format!("aeroplant: stopped ({name})")), "{out}");
     out
 }

@@ -20,7 +20,7 @@ use std::time::Duration;
 
 use aeroplant_proto::client::{PlantClient, ZenohOptions, ZenohTransport};
 use aeroplant_proto::{flags, Command};
-use harness::{daemon, fixture, Names, Proc, TIMEOUT};
+use harness::{fixture, start_daemon, stop_daemon, Names, Proc, TIMEOUT};
 
 fn repo(p: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(p)
@@ -43,15 +43,11 @@ fn start(n: &Names, zenoh_config: &str, listen: &str) -> Proc {
     .iter()
     .map(|s| s.to_string())
     .collect();
-    let mut d = daemon(&n.plant_id, &args, Duration::from_secs(300));
-    d.wait_line("aeroplant: ready", Duration::from_secs(180));
-    d
+    start_daemon(&n.plant_id, &args)
 }
 
-fn stop(mut d: Proc) {
-    d.signal(libc::SIGTERM);
-    let (code, out, err) = d.wait_exit(Duration::from_secs(30));
-    assert_eq!(code, Some(0), "stdout:\n{out}\nstderr:\n{err}");
+fn stop(d: Proc) {
+    stop_daemon(d, libc::SIGTERM);
 }
 
 fn opts(endpoint: &str, config: Option<&str>, open_timeout: Duration) -> ZenohOptions {
@@ -102,8 +98,7 @@ fn default_listens_on_loopback_only() {
     .iter()
     .map(|s| s.to_string())
     .collect();
-    let mut d = daemon(&n.plant_id, &args, Duration::from_secs(300));
-    d.wait_line("aeroplant: ready", Duration::from_secs(180));
+    let d = start_daemon(&n.plant_id, &args);
     let socks: Vec<(String, u16)> = listening().into_iter().filter(|(_, p)| *p == 7447).collect();
     assert!(!socks.is_empty(), "nothing listens on 7447");
     for (addr, _) in &socks {
@@ -245,8 +240,7 @@ fn iceoryx2_services_are_owner_only() {
     .iter()
     .map(|s| s.to_string())
     .collect();
-    let mut d = daemon(&n.plant_id, &args, Duration::from_secs(300));
-    d.wait_line("aeroplant: ready", Duration::from_secs(180));
+    let d = start_daemon(&n.plant_id, &args);
     let files = harness::iox2_leftovers(&n.prefix);
     assert!(files.len() >= 5, "the plant's iceoryx2 files: {files:?}");
     for f in &files {

@@ -30,7 +30,10 @@ use aeroplant_proto::client::{
     monotonic_ns, Iox2Options, Iox2Transport, Malformed, PlantClient, Transport, ZenohOptions, ZenohTransport,
 };
 use aeroplant_proto::{flags, Command, State};
-use harness::{daemon, daemon_args, fixture, Names, Proc, TIMEOUT};
+use harness::{
+    daemon_args, fixture, iox2_client as iox2, start_daemon, stop_daemon as stop, zenoh_client as zenoh, Names, Proc,
+    TIMEOUT,
+};
 
 const CHILD: &str = "AEROPLANT_TEST_CHILD";
 
@@ -42,18 +45,8 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-fn zenoh(n: &Names) -> PlantClient<ZenohTransport> {
-    let t = ZenohTransport::open(&n.plant_id, &ZenohOptions::client(&n.endpoint())).expect("zenoh client");
-    PlantClient::connect(t, TIMEOUT).expect("connect zenoh")
-}
-
 fn iox2_opts(n: &Names, observer: bool) -> Iox2Options {
     Iox2Options { prefix: Some(n.prefix.clone()), observer, ..Iox2Options::default() }
-}
-
-fn iox2(n: &Names) -> PlantClient<Iox2Transport> {
-    let t = Iox2Transport::open(&n.plant_id, &iox2_opts(n, false)).expect("iceoryx2 client");
-    PlantClient::connect(t, TIMEOUT).expect("connect iceoryx2")
 }
 
 fn boxed(kind: &str, n: &Names) -> PlantClient<Box<dyn Transport>> {
@@ -81,16 +74,7 @@ fn start(n: &Names, config: &str, mode: &str, extra: &[&str]) -> Proc {
     let mut args = daemon_args(n, mode);
     args[1] = fixture(config).to_string_lossy().into_owned();
     args.extend(extra.iter().map(|s| s.to_string()));
-    let mut d = daemon(&n.plant_id, &args, Duration::from_secs(600));
-    d.wait_line("aeroplant: ready", Duration::from_secs(180));
-    d
-}
-
-fn stop(mut d: Proc, sig: i32) -> String {
-    d.signal(sig);
-    let (code, out, err) = d.wait_exit(Duration::from_secs(30));
-    assert_eq!(code, Some(0), "daemon exit after signal {sig}\nstdout:\n{out}\nstderr:\n{err}");
-    out
+    start_daemon(&n.plant_id, &args)
 }
 
 fn env_u64(key: &str, default: u64) -> u64 {

@@ -70,10 +70,7 @@ pub fn run_simulate(
         cfg.rate_hz = r;
     }
     cfg.allow_unstable |= opts.allow_unstable;
-    let mut plant = cfg.build_plant(&art.model).map_err(|e| match e {
-        crate::runtime::config::BuildError::Config(e) => anyhow::anyhow!("{e}"),
-        e => anyhow::anyhow!("{}: {e}", model.display()),
-    })?;
+    let mut plant = cfg.build_plant(&art.model).map_err(|e| anyhow!("{}", e.naming(&model.display().to_string())))?;
     let n_steps = (duration_s * cfg.rate_hz).round() as u64;
     let table;
     let dins;

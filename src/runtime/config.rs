@@ -624,3 +624,14 @@ pub enum BuildError {
     #[error(transparent)]
     Plant(#[from] PlantError),
 }
+
+impl BuildError {
+    /// The one-line message: a config error names its file and key already; a plant error
+    /// (e.g. an unstable discrete system) is prefixed with `model`, which names the model file.
+    pub fn naming(&self, model: &str) -> String {
+        match self {
+            BuildError::Config(e) => e.to_string(),
+            BuildError::Plant(e) => format!("{model}: {e}"),
+        }
+    }
+}
