@@ -43,6 +43,9 @@ pub struct Provenance {
     /// The fit gate's figures (root and response errors against the tabulated equation).
     #[serde(default)]
     pub gate: Option<crate::analysis::gate::GateReport>,
+    /// The gust columns' fit error (when the model has gust inputs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gust_fit: Option<crate::unified::aeroelastic::GustFit>,
     pub generator: String,
 }
 
@@ -137,10 +140,20 @@ impl ModelArtifact {
                 return Err(bad(name, format!("non-finite entry at column-major position {pos}")));
             }
         }
-        if ni != 3 * m.surfaces.len() {
+        if ni != 3 * m.n_channels() {
             return Err(bad(
                 "model.inputs",
-                format!("{ni} inputs for {} surfaces (expected δ, δ̇, δ̈ each)", m.surfaces.len()),
+                format!(
+                    "{ni} inputs for {} surfaces and {} gust axes (expected value, rate and acceleration each)",
+                    m.surfaces.len(),
+                    m.gusts.len()
+                ),
+            ));
+        }
+        if m.n_sensor_outputs > no {
+            return Err(bad(
+                "model.n_sensor_outputs",
+                format!("{} but the model has {no} outputs", m.n_sensor_outputs),
             ));
         }
         Ok(())

@@ -107,6 +107,8 @@ struct RawConfig {
     divergence: Option<RawDivergence>,
     recording: Option<RawRecording>,
     transports: Option<RawTransports>,
+    turbulence: Option<crate::disturbance::TurbulenceConfig>,
+    gust: Option<Vec<crate::disturbance::GustConfig>>,
 }
 
 #[derive(Debug, Deserialize, Default, Clone)]
@@ -240,6 +242,9 @@ pub struct PlantConfig {
     pub max_state_norm: f64,
     pub recording: RecorderSettings,
     pub transports: TransportSettings,
+    /// `[turbulence]` and `[[gust]]`: what the plant flies through (needs a model with gust
+    /// inputs). Checked against the model and the trim airspeed by [`PlantConfig::gust_input`].
+    pub disturbance: crate::disturbance::DisturbanceConfig,
 }
 
 /// Command-line values that replace the file's. They are written into the raw configuration
@@ -706,6 +711,10 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
         max_state_norm,
         recording,
         transports,
+        disturbance: crate::disturbance::DisturbanceConfig {
+            turbulence: raw.turbulence,
+            gust: raw.gust.unwrap_or_default(),
+        },
     })
 }
 
@@ -726,6 +735,26 @@ pub fn load_config_with(path: &Path, overrides: &Overrides) -> Result<PlantConfi
 impl PlantConfig {
     pub fn dt_s(&self) -> f64 {
         1.0 / self.rate_hz
+    }
+
+    /// The configured turbulence and gusts as the plant's gust input (`None` when none are
+    /// configured); an error naming the section when the model cannot take them.
+    pub fn gust_input(
+        &self,
+        plant: &crate::plant::DiscretePlant,
+    ) -> Result<Option<crate::plant::GustInput>, ConfigError> {
+        let d = &self.disturbance;
+        if d.turbulence.is_none() && d.gust.is_empty() {
+            return Ok(None);
+        }
+        let section = if d.turbulence.is_some() { "turbulence" } else { "gust" };
+        let ctx = Ctx { file: &self.source, flags: Vec::new() };
+        let dist = d
+            .build(plant.combined().airspeed_m_s, plant.dt_s())
+            .map_err(|e| ctx.err(Some(section), "", e.to_string()))?;
+        crate::plant::GustInput::new(dist, plant.gusts(), plant.dt_s())
+            .map(Some)
+            .map_err(|e| ctx.err(Some(section), "", e.to_string()))
     }
 
     /// One actuator spec per surface (override if present, else the default). An override for a

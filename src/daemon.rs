@@ -419,7 +419,11 @@ impl Daemon {
             recorder = Some(h);
         }
 
+        let gust = cfg.gust_input(&plant).map_err(|e| anyhow!("{e}"))?;
         let mut runtime = Runtime::new(plant, settings, MonotonicClock).map_err(|e| anyhow!("{e}"))?;
+        if let Some(g) = gust {
+            runtime.set_gust_input(g);
+        }
         if let Some(p) = producer {
             runtime.attach_recorder(p);
         }

@@ -71,6 +71,14 @@ enum Command {
         /// faster than 0.5 s. Slow instabilities (e.g. a spiral mode) run without it, with a warning.
         #[arg(long)]
         allow_unstable: bool,
+        /// Discrete gust, repeatable: `1-cos:axis=vertical|lateral,H=<m>,U=<m/s TAS>,t0=<s>`, or
+        /// `U=cs25,alt=<m>[,Fg=<f>]` for the CS-25.341(a) design gust. Needs a model with gust inputs.
+        #[arg(long)]
+        gust: Vec<String>,
+        /// Turbulence: `dryden:` or `vonkarman:` with `level=light|moderate|severe,alt=<m>` (MIL-F-8785C)
+        /// or `sigma=<m/s>,L=<m>` (per axis: sigma_u, L_w, ...), `seed=<n>`, `axes=<uvw letters>`.
+        #[arg(long)]
+        turbulence: Option<String>,
         /// Recording: `.csv` or `.mcap`.
         #[arg(short = 'o', long)]
         output: PathBuf,
@@ -164,8 +172,25 @@ fn run(cli: Cli) -> Result<()> {
             };
             emit(&text)?;
         }
-        Command::Simulate { model_file, input, doublet, duration, config, rate, allow_unstable, output } => {
-            let opts = simulate::SimOptions { config: config.as_deref(), rate_hz: rate, allow_unstable };
+        Command::Simulate {
+            model_file,
+            input,
+            doublet,
+            duration,
+            config,
+            rate,
+            allow_unstable,
+            gust,
+            turbulence,
+            output,
+        } => {
+            let opts = simulate::SimOptions {
+                config: config.as_deref(),
+                rate_hz: rate,
+                allow_unstable,
+                gusts: &gust,
+                turbulence: turbulence.as_deref(),
+            };
             emit(&simulate::run_simulate(&model_file, &opts, input.as_deref(), &doublet, duration, &output)?)?;
         }
         Command::Plot { recording, signals, output } => emit(&simulate::run_plot(&recording, &signals, &output)?)?,

@@ -156,9 +156,15 @@ pub struct Case {
     /// Raw, not yet loaded structure and aero sections (used by the RFA path).
     pub structure: Option<crate::io::case::StructureSpec>,
     pub aero: Option<crate::io::case::AeroSpec>,
+    /// `[[sensors]]` (mode shapes loaded by the RFA path).
+    pub sensors: Vec<crate::io::case::SensorSpec>,
     /// SHA-256 of the case's input files (manifest, derivatives, referenced matrices), hex.
     pub content_hash: String,
 }
+
+/// A gust input axis (the disturbance module's, so one name means one thing from the case file
+/// to the plant).
+pub use crate::disturbance::GustAxis;
 
 impl Case {
     /// True when the first six modes are the unit rigid-body motions Tx, Ty, Tz, Rx, Ry, Rz,

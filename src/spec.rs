@@ -334,6 +334,7 @@ pub fn build_with(
                 double_matching_max_correction: None,
                 invariance_max_correction: None,
                 physics: None,
+                gust_fit: None,
             };
             Ok(Built { result, prepared: None, gate: None })
         }
@@ -448,6 +449,7 @@ pub fn artifact(case_dir: &Path, l: &Loaded, b: &Built) -> ModelArtifact {
         fit_max_error: res.report.as_ref().map(|r| r.max_error),
         fit_choices: res.physics.clone(),
         gate: b.gate.clone(),
+        gust_fit: res.gust_fit.clone(),
         generator: format!("aeroplant {}", env!("CARGO_PKG_VERSION")),
     };
     ModelArtifact::new(prov, asm.model.clone())

@@ -1,15 +1,19 @@
 //! The continuous-time linear model that assembly produces and everything downstream consumes:
 //! ẋ = A x + B u, y = C x + D u, with named, unit-carrying states, inputs and outputs.
 //!
-//! Input convention (paper Eq. 6/25): u = [δ (n_c), δ̇ (n_c), δ̈ (n_c)] for the n_c control
-//! surfaces listed in `surfaces`, in that order. An actuator model upstream (see `plant`)
-//! supplies δ̇ and δ̈.
+//! Input convention (paper Eq. 6/25): u = [v (n_ch), v̇ (n_ch), v̈ (n_ch)] over the input
+//! channels: the n_c control surfaces listed in `surfaces` (v = δ), then the gust axes listed in
+//! `gusts` (v = gust angle, `w_gust` = w_G/V or `v_gust` = v_G/V), in that order. Without gusts
+//! this is u = [δ, δ̇, δ̈]. An actuator model upstream (see `plant`) supplies δ̇ and δ̈; the
+//! plant's gust input supplies the gust angle's rate (the gust's acceleration column is zero).
 //!
 //! Output convention: the stability-axis perturbations u, w, q, θ, β, p, r, φ (through T_A,
 //! in that order, names `u`, `w`, `q`, `theta`, `beta`, `p`, `r`, `phi`), then the elastic modal
 //! coordinates and their rates under the wire protocol's names (`eta_<j>`, `eta_dot_<j>`, j from
 //! 1, labelled with the case's mode name), so the artifact, recordings, exports and the plant's
-//! Info all say the same. Lag states never appear as outputs. State names are the model's own
+//! Info all say the same; then the sensor outputs (`<sensor>_fx` …, the last
+//! `n_sensor_outputs`, see `aeroplant_proto::outputs::SENSOR`). Lag states never appear as
+//! outputs. State names are the model's own
 //! (`xi:<mode>`, `xidot:<mode>`, `lag:<l>`).
 
 use nalgebra::DMatrix;
@@ -63,8 +67,15 @@ pub struct ContinuousModel {
     pub states: Vec<Signal>,
     pub inputs: Vec<Signal>,
     pub outputs: Vec<Signal>,
-    /// Control surface names; inputs are [δ, δ̇, δ̈] over these.
+    /// Control surface names: the first input channels.
     pub surfaces: Vec<String>,
+    /// Gust axes (`w_gust`, `v_gust`): the input channels after the surfaces.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gusts: Vec<String>,
+    /// The last this-many outputs are sensor outputs (the plant publishes the actual
+    /// deflections before them).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub n_sensor_outputs: usize,
     /// Scenario of Table 1 (`flight-dynamics`, `full-frequency`, `quasi-steady-aeroelastic`,
     /// `aeroelastic`).
     pub scenario: String,
@@ -84,10 +95,18 @@ impl ContinuousModel {
     pub fn n_surfaces(&self) -> usize {
         self.surfaces.len()
     }
+    /// Input channels: surfaces, then gust axes.
+    pub fn n_channels(&self) -> usize {
+        self.surfaces.len() + self.gusts.len()
+    }
     /// Index of an output by name.
     pub fn output_index(&self, name: &str) -> Option<usize> {
         self.outputs.iter().position(|s| s.name == name)
     }
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// Serialise a matrix as a list of rows (row-major), the form numpy and JSON readers expect.

@@ -3,7 +3,7 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::AtomicBool;
 
 use aeroplant::plant::synthetic::synthetic_aircraft;
 use aeroplant::plant::{ActuatorDynamics, ActuatorSpec, DiscretePlant, PlantOptions};
@@ -16,25 +16,28 @@ use aeroplant::runtime::{
 
 struct Counting;
 
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
 thread_local! {
     static TRACK: Cell<bool> = const { Cell::new(false) };
+    /// Per thread: tests run in parallel, and another test's tracked section must not count here.
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note_alloc() {
+    if TRACK.with(|t| t.get()) {
+        ALLOCS.with(|a| a.set(a.get() + 1));
+    }
 }
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if TRACK.with(|t| t.get()) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
+        note_alloc();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if TRACK.with(|t| t.get()) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
+        note_alloc();
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -44,11 +47,11 @@ static GLOBAL: Counting = Counting;
 
 /// Allocations made by `f` on this thread.
 fn count<R>(f: impl FnOnce() -> R) -> (u64, R) {
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = ALLOCS.with(|a| a.get());
     TRACK.with(|t| t.set(true));
     let r = f();
     TRACK.with(|t| t.set(false));
-    (ALLOCS.load(Ordering::SeqCst) - before, r)
+    (ALLOCS.with(|a| a.get()) - before, r)
 }
 
 fn plant() -> DiscretePlant {
@@ -187,4 +190,56 @@ fn disturbance_steps_do_not_allocate() {
         assert_eq!(n, 0, "{model:?}: turbulence + gust steps allocated {n} times");
         assert!(sum.is_finite());
     }
+}
+
+/// A plant with a gust input (the synthetic model with a `w_gust` channel that acts like its
+/// elevator), flown through turbulence and a 1 − cos gust: sampling the gust input, stepping,
+/// resetting and scheduling a gust allocate nothing.
+#[test]
+fn gust_input_and_plant_steps_do_not_allocate() {
+    use aeroplant::disturbance::{
+        Disturbances, GustAxis, OneMinusCosine, Turbulence, TurbulenceLevel, TurbulenceModel, TurbulenceSpec,
+    };
+    use aeroplant::plant::GustInput;
+    let syn = synthetic_aircraft(6, 4, &["elevator", "aileron"], 42);
+    let mut m = syn.model.clone();
+    let (n, nc) = (m.a.nrows(), m.surfaces.len());
+    let nch = nc + 1;
+    let mut b = nalgebra::DMatrix::zeros(n, 3 * nch);
+    for q in 0..3 {
+        for j in 0..nc {
+            b.set_column(q * nch + j, &m.b.column(q * nc + j));
+        }
+        if q < 2 {
+            b.set_column(q * nch + nc, &m.b.column(q * nc));
+        }
+    }
+    m.b = b;
+    m.d = nalgebra::DMatrix::zeros(m.c.nrows(), 3 * nch);
+    m.gusts = vec!["w_gust".into()];
+    m.inputs = (0..3 * nch).map(|i| aeroplant::statespace::Signal::new(format!("u{i}"), "1")).collect();
+    let mut p = DiscretePlant::new(&m, &[ActuatorSpec::default(); 2], PlantOptions::new(1e-3)).unwrap();
+    let mut spec =
+        TurbulenceSpec::from_altitude(TurbulenceModel::Dryden, TurbulenceLevel::Moderate, 300.0, 50.0, 7).unwrap();
+    spec.axes.v = false;
+    let d = Disturbances::new(50.0, Some(Turbulence::new(spec, 1e-3).unwrap())).unwrap();
+    let mut g = GustInput::new(d, p.gusts(), 1e-3).unwrap();
+    let gust = OneMinusCosine::new(GustAxis::Vertical, 30.0, 5.0, 0.5).unwrap();
+    let u = vec![0.0; nc];
+    let mut y = vec![0.0; p.n_outputs()];
+    let (count_n, sum) = count(|| {
+        g.schedule(gust).unwrap();
+        let mut sum = 0.0;
+        for k in 0..5_000u64 {
+            let r = g.rates((k + 1) as f64 * 1e-3);
+            p.step_with_gust(&u, r, &mut y);
+            sum += y[0];
+        }
+        p.reset_to_trim();
+        g.reset();
+        p.set_gust_angles(g.initial_angles());
+        sum
+    });
+    assert_eq!(count_n, 0, "gust input + plant steps allocated {count_n} times");
+    assert!(sum.is_finite() && sum != 0.0);
 }

@@ -246,7 +246,9 @@ impl Info {
 /// Request to the `aeroplant/<plant-id>/control` queryable (JSON query payload), tagged by
 /// `"op"`: `{"op":"reset"}`, `{"op":"pause"}`, `{"op":"resume"}`,
 /// `{"op":"set_initial_condition","values":[["theta",0.01],["u",1.5]]}`,
-/// `{"op":"step","steps":10}`. The reply is a [`ControlReply`].
+/// `{"op":"step","steps":10}`,
+/// `{"op":"gust","axis":"vertical","gradient_m":30.0,"amplitude_m_s":3.0,"t0_s":1.0}`. The reply
+/// is a [`ControlReply`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "op", rename_all = "snake_case")]
 pub enum Control {
@@ -267,6 +269,17 @@ pub enum Control {
     Step {
         #[serde(default = "one")]
         steps: u64,
+    },
+    /// Start a 1 − cos gust: `axis` `"vertical"` (air moving up) or `"lateral"` (to starboard),
+    /// gust gradient `gradient_m` (H, half the gust length), peak `amplitude_m_s` (U, true
+    /// airspeed), at plant time `t0_s` (simulated seconds since the last reset; omitted: now).
+    /// Refused when the model has no gust input on that axis or `t0_s` is in the past.
+    Gust {
+        axis: String,
+        gradient_m: f64,
+        amplitude_m_s: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        t0_s: Option<f64>,
     },
 }
 

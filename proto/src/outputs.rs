@@ -3,7 +3,9 @@
 //!
 //! Order: the 8 [`RIGID_BODY`] outputs, then `eta_1..eta_n` (modal coordinates), then
 //! `eta_dot_1..eta_dot_n` (modal rates), then `delta_<surface>` (actual deflections, in
-//! `Info.surfaces` order). Mode numbers are 1-based.
+//! `Info.surfaces` order), then, when the model has them, the [`SENSOR`] outputs of each
+//! sensor (`<sensor>_fx` …, see [`sensor`]) and the gust angles (`w_gust`, `v_gust`, rad, the
+//! disturbance the plant is flying through). Mode numbers are 1-based.
 
 /// (name, unit) of the rigid-body outputs, stability-axis perturbations, SI, in wire order.
 pub const RIGID_BODY: [(&str, &str); 8] = [
@@ -30,6 +32,27 @@ pub fn modal_rate(mode: usize) -> String {
 /// Name of the actual deflection of `surface`: `delta_<surface>`.
 pub fn surface_deflection(surface: &str) -> String {
     format!("delta_{surface}")
+}
+
+/// (quantity, unit, meaning) of the outputs of one sensor, in wire order: specific force
+/// (what an accelerometer measures: acceleration minus gravity, perturbation from trim, along
+/// the sensor's own body-fixed axes, which the structure rotates), angular rate (rigid-body
+/// rate plus the elastic rotation rate at the point) and the elastic displacement of the point.
+pub const SENSOR: [(&str, &str, &str); 9] = [
+    ("fx", "m/s^2", "specific force, body x"),
+    ("fy", "m/s^2", "specific force, body y"),
+    ("fz", "m/s^2", "specific force, body z"),
+    ("p", "rad/s", "angular rate about body x"),
+    ("q", "rad/s", "angular rate about body y"),
+    ("r", "rad/s", "angular rate about body z"),
+    ("dx", "m", "elastic displacement, body x"),
+    ("dy", "m", "elastic displacement, body y"),
+    ("dz", "m", "elastic displacement, body z"),
+];
+
+/// Name of a sensor output: `<sensor>_<quantity>` (quantity from [`SENSOR`]).
+pub fn sensor(sensor: &str, quantity: &str) -> String {
+    format!("{sensor}_{quantity}")
 }
 
 /// Number of outputs for `n_modes` elastic modes and `n_surfaces` surfaces:

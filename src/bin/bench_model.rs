@@ -30,7 +30,13 @@ fn main() {
     let case_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/cases/male-uav");
     let case = load_case(&case_dir).expect("male-uav case");
     let mats = aeroelastic::load_matrices(&case).expect("matrices");
-    let table: &GafTable = &mats.aero[0].table;
+    // The structural and control columns (the gust columns are fitted after them, see below).
+    let ncols = case.modes.len() + case.surfaces.len();
+    let owned = GafTable {
+        k: mats.aero[0].table.k.clone(),
+        q: mats.aero[0].table.q.iter().map(|q| q.columns(0, ncols).into_owned()).collect(),
+    };
+    let table: &GafTable = &owned;
     println!("machine: {}", aeroplant::bench_util::machine());
     println!("build: {}", if cfg!(debug_assertions) { "debug" } else { "release" });
     println!();
@@ -107,4 +113,84 @@ fn main() {
         }
     });
     println!("| 100-point velocity sweep (assembly + eigenvectors per point), aeroelastic 13 modes | 130 states | {:.1} ms | {:.2} ms/point |", t * 1e3, t * 10.0);
+    step_cost(&case_dir);
+}
+
+/// Plant step cost (aeroelastic, 6 elastic modes, 1 kHz): without gust inputs and sensors (the
+/// baseline of this run), with the four sensors, and with gusts + sensors flying through Dryden
+/// turbulence (the gust input sampled every step). Minimum over 5 repeats of 20 000 steps.
+fn step_cost(case_dir: &Path) {
+    use aeroplant::plant::{ActuatorSpec, DiscretePlant, GustInput, PlantOptions};
+    let spec = aeroplant::spec::ModelOptions {
+        scenario: Some("aeroelastic".into()),
+        elastic: Some("6".into()),
+        ..Default::default()
+    }
+    .validate()
+    .expect("spec");
+    let mut base = aeroplant::spec::load(case_dir).expect("load");
+    let full = aeroplant::spec::build(&base, &spec).expect("build").result.assembled.model;
+    base.case.sensors.clear();
+    if let Some(a) = &mut base.case.aero {
+        a.gust = None;
+        for s in &mut a.sets {
+            s.qhg_names.clear();
+        }
+    }
+    base.matrices = Some(aeroelastic::load_matrices(&base.case).expect("matrices"));
+    let plain = aeroplant::spec::build(&base, &spec).expect("build").result.assembled.model;
+    let dt = 1e-3;
+    let mk = |m: &aeroplant::statespace::ContinuousModel| {
+        let acts: Vec<ActuatorSpec> = m.surfaces.iter().map(|_| ActuatorSpec::default()).collect();
+        let mut o = PlantOptions::new(dt);
+        o.allow_unstable = true;
+        DiscretePlant::new(m, &acts, o).expect("plant")
+    };
+    let steps = 20_000u64;
+    let run = |p: &mut DiscretePlant, mut g: Option<&mut GustInput>| {
+        let u = p.trim_command().to_vec();
+        let mut y = vec![0.0; p.n_outputs()];
+        min_time(5, || {
+            p.reset_to_trim();
+            if let Some(g) = g.as_deref_mut() {
+                g.reset();
+            }
+            for k in 0..steps {
+                match g.as_deref_mut() {
+                    None => p.step(&u, &mut y),
+                    Some(g) => {
+                        let r = g.rates((k + 1) as f64 * dt);
+                        p.step_with_gust(&u, r, &mut y)
+                    }
+                };
+            }
+            y[0]
+        })
+        .0 / steps as f64
+    };
+    let mut p0 = mk(&plain);
+    let t0 = run(&mut p0, None);
+    let mut p1 = mk(&full);
+    let t1 = run(&mut p1, None);
+    let v = full.trim.v_m_s;
+    let tspec = aeroplant::disturbance::parse_turbulence_spec("dryden:level=moderate,alt=300,seed=1", v).expect("spec");
+    let d = aeroplant::disturbance::Disturbances::new(
+        v,
+        Some(aeroplant::disturbance::Turbulence::new(tspec, dt).expect("turbulence")),
+    )
+    .expect("disturbances");
+    let mut g = GustInput::new(d, p1.gusts(), dt).expect("gust input");
+    let t2 = run(&mut p1, Some(&mut g));
+    let row = |what: &str, p: &DiscretePlant, t: f64| {
+        println!(
+            "| plant step, aeroelastic 6 modes, {what} | {} states, {} outputs | {:.2} µs | {:.2}x the plain step |",
+            p.n_states(),
+            p.n_outputs(),
+            t * 1e6,
+            t / t0
+        );
+    };
+    row("no gust inputs, no sensors (baseline)", &p0, t0);
+    row("4 sensors, gust inputs at rest", &p1, t1);
+    row("4 sensors, Dryden turbulence through the gust inputs", &p1, t2);
 }

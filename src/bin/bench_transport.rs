@@ -461,8 +461,9 @@ fn main() -> Result<()> {
     }
     println!();
     println!("Ratios compare the plant path (decode, admission, slot, runtime wake-up, step, publish) with a");
-    println!("bare echo of the same middleware. The lockstep runtime is woken on arrival: zenoh's subscriber");
-    println!("callback and an iceoryx2 listener thread on the command event ring its doorbell (one thread");
-    println!("wake more than the bare echo over iceoryx2), with a 1 ms bounded wait as the fallback.");
+    println!("bare echo of the same middleware. The lockstep runtime is woken on arrival: its real-time");
+    println!("thread blocks on the iceoryx2 command event's listener, and zenoh's subscriber callback rings a");
+    println!("doorbell that notifies the same event (one wake-up either way), with a 1 ms bounded wait as the");
+    println!("fallback.");
     Ok(())
 }

@@ -54,7 +54,14 @@ pub fn analyze_json(case_dir: &Path, args: &ModelArgs) -> Result<Value> {
         out["absent_optional_derivatives"] = json!(d.absent_optional);
     }
     let fd = scenario == Scenario::FlightDynamics;
-    if let (true, Some(rec), Some(d), Some(m)) = (fd, recover::recover(asm), &case.derivatives, &case.mass) {
+    if let (true, Some(mut rec), Some(d), Some(m)) = (fd, recover::recover(asm), &case.derivatives, &case.mass) {
+        // The classical equations have the surfaces as inputs: keep the surface channels of
+        // [v, v̇, v̈] (the gust channels, when the model has them, follow the surfaces in each).
+        let (nc, nch) = (case.surfaces.len(), asm.model.n_channels());
+        let sel: Vec<usize> = (0..3).flat_map(|q| (0..nc).map(move |j| q * nch + j)).collect();
+        rec.b_long = rec.b_long.select_columns(&sel);
+        rec.b_lat = rec.b_lat.select_columns(&sel);
+        let model_inputs: Vec<&crate::statespace::Signal> = sel.iter().map(|&i| &asm.model.inputs[i]).collect();
         let long = closed_form::longitudinal(d, &case.flight, &case.reference, m);
         let lat = closed_form::lateral(d, &case.flight, &case.reference, m);
         // Control-surface inertia (MHC) adds δ̈ columns that a derivatives model cannot have;
@@ -64,9 +71,9 @@ pub fn analyze_json(case_dir: &Path, args: &ModelArgs) -> Result<Value> {
         let ncols = if has_mc { 2 * nc } else { 3 * nc };
         let cmp = recover::compare_columns(&rec, &long, &lat, ncols);
         out["closed_form_compared_inputs"] =
-            json!(asm.model.inputs[..ncols].iter().map(|s| s.name.clone()).collect::<Vec<_>>());
+            json!(model_inputs[..ncols].iter().map(|s| s.name.clone()).collect::<Vec<_>>());
         let w = analysis::weights(asm);
-        let inputs: Vec<&str> = asm.model.inputs.iter().map(|s| s.name.as_str()).collect();
+        let inputs: Vec<&str> = model_inputs.iter().map(|s| s.name.as_str()).collect();
         let plane =
             |states: &[&str; 4], a: &DMatrix<f64>, b: &DMatrix<f64>, cf: &closed_form::Classical| -> Result<Value> {
                 Ok(json!({

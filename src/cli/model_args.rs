@@ -141,6 +141,13 @@ pub fn fit_notes(b: &Built) -> Vec<String> {
     if let Some(p) = &b.result.physics {
         out.extend(p.to_text().lines().map(|l| format!("aeroplant: {l}")));
     }
+    if let Some(g) = &b.result.gust_fit {
+        out.push(format!(
+            "aeroplant: gust columns ({}): fitted on the same lag roots, max error in range {:.3e}",
+            g.axes.join(", "),
+            g.max_k_error
+        ));
+    }
     if let Some(g) = &b.gate {
         out.push(format!("aeroplant: {}", g.summary()));
         for w in &g.warnings {

@@ -1,5 +1,7 @@
-//! `aeroplant simulate MODEL (--input CSV | --doublet SURFACE,AMPLITUDE,START,WIDTH) --duration T
-//! -o RECORDING` (offline, through the runtime's own step and command validation) and
+//! `aeroplant simulate MODEL (--input CSV | --doublet SURFACE,AMPLITUDE,START,WIDTH) [--gust
+//! 1-cos:...] [--turbulence dryden:...] --duration T -o RECORDING` (offline, through the runtime's
+//! own step, command validation and gust input; with a gust or turbulence the surfaces may stay
+//! at trim) and
 //! `aeroplant plot RECORDING --signals q,theta,... -o out.png` (time histories).
 
 use std::path::Path;
@@ -10,7 +12,7 @@ use crate::artifact::ModelArtifact;
 use crate::config::{load_config, parse_config};
 use crate::plot::{panels_png, Series};
 use crate::runtime::record::{write_rows, RecordLayout};
-use crate::runtime::simulate::{simulate, Doublet, DoubletInputs, InputTable, Inputs};
+use crate::runtime::simulate::{simulate_through, Doublet, DoubletInputs, InputTable, Inputs};
 
 /// Parse `SURFACE,AMPLITUDE,START,WIDTH` (rad, s, s).
 pub fn parse_doublet(s: &str) -> Result<Doublet> {
@@ -43,6 +45,42 @@ pub struct SimOptions<'a> {
     pub config: Option<&'a Path>,
     pub rate_hz: Option<f64>,
     pub allow_unstable: bool,
+    /// `--gust 1-cos:...` specs, added to the config's `[[gust]]`.
+    pub gusts: &'a [String],
+    /// `--turbulence dryden:...` (replaces the config's `[turbulence]`).
+    pub turbulence: Option<&'a str>,
+}
+
+/// The disturbances of a simulation: the config's, with the command line's gusts added and its
+/// turbulence in place of the config's. `None` when there are none.
+fn gust_input(
+    cfg: &crate::config::PlantConfig,
+    plant: &crate::plant::DiscretePlant,
+    opts: &SimOptions<'_>,
+) -> Result<Option<crate::plant::GustInput>> {
+    use crate::disturbance::{parse_gust_spec, parse_turbulence_spec, Disturbances, Turbulence};
+    if opts.turbulence.is_none() && opts.gusts.is_empty() {
+        return Ok(cfg.gust_input(plant)?);
+    }
+    let (v, dt) = (plant.combined().airspeed_m_s, plant.dt_s());
+    let turbulence = match opts.turbulence {
+        Some(spec) => Some(Turbulence::new(parse_turbulence_spec(spec, v)?, dt)?),
+        None => match &cfg.disturbance.turbulence {
+            Some(t) => {
+                Some(Turbulence::new(t.to_spec(v).map_err(|e| anyhow!("{}: [turbulence]: {e}", cfg.source))?, dt)?)
+            }
+            None => None,
+        },
+    };
+    let mut d = Disturbances::new(v, turbulence)?;
+    for g in &cfg.disturbance.gust {
+        d.schedule_gust(g.to_gust().map_err(|e| anyhow!("{}: [[gust]]: {e}", cfg.source))?)?;
+    }
+    for spec in opts.gusts {
+        d.schedule_gust(parse_gust_spec(spec)?)?;
+    }
+    let what = if opts.turbulence.is_some() { "--turbulence" } else { "--gust" };
+    Ok(Some(crate::plant::GustInput::new(d, plant.gusts(), dt).map_err(|e| anyhow!("{what}: {e}"))?))
 }
 
 /// Offline simulation to a CSV (`.csv`) or MCAP (`.mcap`) recording.
@@ -75,9 +113,11 @@ pub fn run_simulate(
         eprintln!("{w}");
     }
     let n_steps = (duration_s * cfg.rate_hz).round() as u64;
+    let mut gust = gust_input(&cfg, &plant, opts)?;
     let table;
     let dins;
     let inputs = match (input, doublets.is_empty()) {
+        (None, true) if gust.is_some() => Inputs::Rows(&[]),
         (Some(_), false) => bail!("--input and --doublet are exclusive"),
         (Some(p), true) => {
             table = InputTable::from_csv_path(p, &plant)?;
@@ -87,11 +127,11 @@ pub fn run_simulate(
             let ds: Vec<Doublet> = doublets.iter().map(|s| parse_doublet(s)).collect::<Result<_>>()?;
             dins = DoubletInputs::new(&plant, &ds)?;
             let f = move |k: u64, out: &mut [f64]| dins.command(k, out);
-            return finish(&mut plant, Inputs::Fn(&f), n_steps, &cfg.plant_id, output);
+            return finish(&mut plant, Inputs::Fn(&f), n_steps, &cfg.plant_id, output, gust.as_mut());
         }
         (None, true) => bail!("one of --input CSV or --doublet SURFACE,AMPLITUDE,START,WIDTH is required"),
     };
-    finish(&mut plant, inputs, n_steps, &cfg.plant_id, output)
+    finish(&mut plant, inputs, n_steps, &cfg.plant_id, output, gust.as_mut())
 }
 
 fn finish(
@@ -100,9 +140,10 @@ fn finish(
     n: u64,
     plant_id: &str,
     output: &Path,
+    gust: Option<&mut crate::plant::GustInput>,
 ) -> Result<String> {
     let layout = RecordLayout::from_plant(plant, plant_id);
-    let sim = simulate(plant, inputs, n)?;
+    let sim = simulate_through(plant, inputs, n, gust)?;
     let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("");
     let (csv, mcap) = match ext {
         "csv" => (Some(output), None),

@@ -53,6 +53,17 @@ impl Disturbances {
         }
     }
 
+    /// The scheduled gusts not yet retired.
+    pub fn scheduled(&self) -> impl Iterator<Item = &OneMinusCosine> {
+        self.gusts.iter().flatten()
+    }
+
+    /// Takes `other`'s gust schedule (turbulence untouched; see [`Turbulence::reset`]).
+    /// Allocation-free.
+    pub fn restore_gusts_from(&mut self, other: &Disturbances) {
+        self.gusts = other.gusts;
+    }
+
     /// Number of scheduled gusts not yet retired.
     pub fn pending_gusts(&self) -> usize {
         self.gusts.iter().filter(|g| g.is_some()).count()

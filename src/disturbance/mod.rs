@@ -61,14 +61,40 @@ pub use disturbances::{Disturbances, GUST_CAPACITY};
 pub use isa::isa_density_ratio;
 pub use turbulence::{Turbulence, TurbulenceSpec};
 
-/// Axis of a discrete gust.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+/// Axis of a gust: of a discrete gust, and of a gust input of the model (its column of Q_hG).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum GustAxis {
-    /// Along `w_m_s` (positive upward).
+    /// Along `w_m_s` (positive upward). As a model input `w_gust`, the gust angle w_G/V: a
+    /// uniform gust of angle a acts as an angle-of-attack increase a.
     Vertical,
-    /// Along `v_m_s` (positive to starboard).
+    /// Along `v_m_s` (positive to starboard). As a model input `v_gust`, the gust angle v_G/V:
+    /// a uniform gust of angle a acts as a sideslip of −a.
     Lateral,
+}
+
+impl GustAxis {
+    pub const ALL: [GustAxis; 2] = [GustAxis::Vertical, GustAxis::Lateral];
+
+    /// The model input (and case-format column) name: `w_gust`, `v_gust`.
+    pub fn name(self) -> &'static str {
+        match self {
+            GustAxis::Vertical => "w_gust",
+            GustAxis::Lateral => "v_gust",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|a| a.name() == s)
+    }
+
+    /// The gust angle this axis carries, from a gust velocity: w_g/V or v_g/V.
+    pub fn angle(self, gust: GustVelocity, airspeed_m_s: f64) -> f64 {
+        match self {
+            GustAxis::Vertical => gust.w_m_s / airspeed_m_s,
+            GustAxis::Lateral => gust.v_m_s / airspeed_m_s,
+        }
+    }
 }
 
 /// One of the three turbulence velocity components.

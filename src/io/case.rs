@@ -63,6 +63,18 @@ struct RawManifest {
     structure: Option<RawStructure>,
     modes: Option<Vec<RawMode>>,
     controls: Option<Vec<RawControl>>,
+    sensors: Option<Vec<RawSensor>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSensor {
+    name: String,
+    file: String,
+    matrix: String,
+    position_body: Option<Vec<f64>>,
+    #[allow(dead_code)]
+    description: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -189,6 +201,17 @@ struct RawAeroMach {
     k: Option<Vec<f64>>,
     qhh_names: Vec<String>,
     qhc_names: Option<Vec<String>>,
+    qhg_names: Option<Vec<String>>,
+    #[allow(dead_code)]
+    note: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGust {
+    file: String,
+    columns: Vec<String>,
+    qhg_names: Vec<String>,
     #[allow(dead_code)]
     note: Option<String>,
 }
@@ -282,6 +305,8 @@ pub struct AeroMachSet {
     pub k: Vec<f64>,
     pub qhh_names: Vec<String>,
     pub qhc_names: Vec<String>,
+    /// Gust-column matrices Q_hG(ik), one per k (empty without `[aero.gust]`).
+    pub qhg_names: Vec<String>,
 }
 
 /// `[aero]`: tabulated generalized aerodynamic forces.
@@ -291,6 +316,29 @@ pub struct AeroSpec {
     pub sign: AeroSign,
     /// The primary Mach set (the `[aero]` table itself) first, then `[aero.<label>]` sets.
     pub sets: Vec<AeroMachSet>,
+    /// `[aero.gust]`: the gust columns, when the case has them.
+    pub gust: Option<GustSpec>,
+}
+
+/// `[aero.gust]`: generalized forces per unit gust angle, Q_hG(ik) (n_modes × n_axes complex
+/// per k, same k list and sign as Q_hh), in `file`; the per-k matrix names of the primary set
+/// are `qhg_names`, other Mach sets give their own `qhg_names`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct GustSpec {
+    pub file: PathBuf,
+    /// Column meaning, in column order.
+    pub axes: Vec<crate::model::GustAxis>,
+}
+
+/// `[[sensors]]`: a point of the structure whose motion per modal coordinate is the real 6 ×
+/// n_modes matrix `matrix` of `file` (rows ux, uy, uz in m and rx, ry, rz in rad, body axes).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SensorSpec {
+    pub name: String,
+    pub file: PathBuf,
+    pub matrix: String,
+    /// Body axes from the c.g., m (informational: the matrix carries the geometry).
+    pub position_body_m: Option<[f64; 3]>,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -400,8 +448,16 @@ pub fn load_case(dir: &Path) -> Result<Case, CaseError> {
     let text = read_text(&manifest_path)?;
     let (mut case, mut hasher) =
         validate_case(dir, &text, |deriv_path| deriv_path.exists().then(|| read_text(deriv_path)))?;
-    let extras = case.structure.iter().map(|s| ("[structure] file", &s.file));
-    for (key, extra) in extras.chain(case.aero.iter().map(|a| ("[aero] file", &a.file))) {
+    let mut extras: Vec<(&str, &PathBuf)> = case.structure.iter().map(|s| ("[structure] file", &s.file)).collect();
+    extras.extend(case.aero.iter().map(|a| ("[aero] file", &a.file)));
+    extras.extend(case.aero.iter().filter_map(|a| a.gust.as_ref()).map(|g| ("[aero.gust] file", &g.file)));
+    let mut seen = std::collections::BTreeSet::new();
+    for s in &case.sensors {
+        if seen.insert(s.file.clone()) {
+            extras.push(("[sensors] file", &s.file));
+        }
+    }
+    for (key, extra) in extras {
         // A file the manifest names but that cannot be read: the manifest's key is the error.
         let bytes = std::fs::read(extra)
             .map_err(|e| CaseError::invalid(&manifest_path, key, format!("cannot read {}: {e}", extra.display())))?;
@@ -556,6 +612,7 @@ fn validate_case(
     };
     let structure = raw.structure.as_ref().map(|s| validate_structure(&ck, dir, s, modes.len())).transpose()?;
     let aero = raw.aero.as_ref().map(|a| validate_aero(&ck, dir, a, text)).transpose()?;
+    let sensors = validate_sensors(&ck, dir, raw.sensors.as_deref().unwrap_or_default(), derivatives_only)?;
 
     // derivatives.toml
     let deriv_path = dir.join("derivatives.toml");
@@ -615,9 +672,54 @@ fn validate_case(
         derivatives_only,
         structure,
         aero,
+        sensors,
         content_hash: String::new(),
     };
     Ok((case, hasher))
+}
+
+fn validate_sensors(
+    ck: &Check,
+    dir: &Path,
+    raw: &[RawSensor],
+    derivatives_only: bool,
+) -> Result<Vec<SensorSpec>, CaseError> {
+    let mut out: Vec<SensorSpec> = Vec::with_capacity(raw.len());
+    for s in raw {
+        let valid = !s.name.is_empty() && s.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !valid {
+            return Err(ck.err(
+                "sensors",
+                "name",
+                format!("'{}' must be non-empty ASCII letters, digits or '_' (it names outputs)", s.name),
+            ));
+        }
+        if out.iter().any(|o| o.name == s.name) {
+            return Err(ck.err("sensors", "name", format!("'{}' is listed twice", s.name)));
+        }
+        if derivatives_only {
+            return Err(ck.err("sensors", "file", "sensor mode shapes need a case with [[modes]]"));
+        }
+        let position_body_m = match &s.position_body {
+            None => None,
+            Some(p) => {
+                let p: [f64; 3] = p.as_slice().try_into().map_err(|_| {
+                    ck.err("sensors", "position_body", format!("sensor '{}': must be 3 numbers (m)", s.name))
+                })?;
+                for v in p {
+                    ck.finite("sensors", "position_body", v)?;
+                }
+                Some(p)
+            }
+        };
+        out.push(SensorSpec {
+            name: s.name.clone(),
+            file: dir.join(&s.file),
+            matrix: s.matrix.clone(),
+            position_body_m,
+        });
+    }
+    Ok(out)
 }
 
 fn validate_mass(ck: &Check, m: &RawMass) -> Result<MassProps, CaseError> {
@@ -741,6 +843,7 @@ fn validate_aero(ck: &Check, dir: &Path, t: &toml::Table, text: &str) -> Result<
     let mut k = None;
     let mut qhh = None;
     let mut qhc = None;
+    let mut gust: Option<RawGust> = None;
     let mut extra = Vec::new();
     let bad_type = |key: &str, want: &str| ck.err(sec, key, format!("must be {want}"));
     for (key, val) in t {
@@ -767,6 +870,13 @@ fn validate_aero(ck: &Check, dir: &Path, t: &toml::Table, text: &str) -> Result<
             "k" => k = Some(float_list(ck, sec, key, val)?),
             "qhh_names" => qhh = Some(string_list(ck, sec, key, val)?),
             "qhc_names" => qhc = Some(string_list(ck, sec, key, val)?),
+            "gust" => {
+                let raw: RawGust = val
+                    .clone()
+                    .try_into()
+                    .map_err(|e: toml::de::Error| ck.err("aero.gust", "", e.message().replace('\n', " ")))?;
+                gust = Some(raw);
+            }
             label => {
                 if val.is_table() {
                     let raw: RawAeroMach = val.clone().try_into().map_err(|e: toml::de::Error| {
@@ -795,6 +905,7 @@ fn validate_aero(ck: &Check, dir: &Path, t: &toml::Table, text: &str) -> Result<
         k: k.clone(),
         qhh_names: qhh,
         qhc_names: qhc.unwrap_or_default(),
+        qhg_names: gust.as_ref().map(|g| g.qhg_names.clone()).unwrap_or_default(),
     }];
     for (label, raw) in extra {
         sets.push(AeroMachSet {
@@ -803,8 +914,36 @@ fn validate_aero(ck: &Check, dir: &Path, t: &toml::Table, text: &str) -> Result<
             k: raw.k.unwrap_or_else(|| k.clone()),
             qhh_names: raw.qhh_names,
             qhc_names: raw.qhc_names.unwrap_or_default(),
+            qhg_names: raw.qhg_names.unwrap_or_default(),
         });
     }
+    let gust = match &gust {
+        None => {
+            if let Some(s) = sets.iter().find(|s| !s.qhg_names.is_empty()) {
+                return Err(ck.err(&s.label, "qhg_names", "given but the case has no [aero.gust]"));
+            }
+            None
+        }
+        Some(g) => {
+            let mut axes = Vec::with_capacity(g.columns.len());
+            for c in &g.columns {
+                let a = crate::model::GustAxis::from_name(c).ok_or_else(|| {
+                    ck.err("aero.gust", "columns", format!("unknown gust column '{c}' (known: w_gust, v_gust)"))
+                })?;
+                if axes.contains(&a) {
+                    return Err(ck.err("aero.gust", "columns", format!("'{c}' is listed twice")));
+                }
+                axes.push(a);
+            }
+            if axes.is_empty() {
+                return Err(ck.err("aero.gust", "columns", "must list at least one of w_gust, v_gust"));
+            }
+            if let Some(s) = sets.iter().find(|s| s.qhg_names.is_empty()) {
+                return Err(ck.err(&s.label, "qhg_names", "missing: the case has [aero.gust] columns"));
+            }
+            Some(GustSpec { file: dir.join(&g.file), axes })
+        }
+    };
     for s in &sets {
         let sec = &s.label;
         if s.k.len() != s.qhh_names.len() {
@@ -812,6 +951,10 @@ fn validate_aero(ck: &Check, dir: &Path, t: &toml::Table, text: &str) -> Result<
         }
         if !s.qhc_names.is_empty() && s.qhc_names.len() != s.k.len() {
             return Err(ck.err(sec, "qhc_names", format!("{} names for {} k values", s.qhc_names.len(), s.k.len())));
+        }
+        if !s.qhg_names.is_empty() && s.qhg_names.len() != s.k.len() {
+            let sec = if s.label == "aero" { "aero.gust" } else { sec };
+            return Err(ck.err(sec, "qhg_names", format!("{} names for {} k values", s.qhg_names.len(), s.k.len())));
         }
         for (i, w) in s.k.windows(2).enumerate() {
             if w[1] <= w[0] {
@@ -826,7 +969,7 @@ fn validate_aero(ck: &Check, dir: &Path, t: &toml::Table, text: &str) -> Result<
             return Err(ck.err(sec, "k", "reduced frequencies must be >= 0"));
         }
     }
-    Ok(AeroSpec { file: dir.join(file), sign, sets })
+    Ok(AeroSpec { file: dir.join(file), sign, sets, gust })
 }
 
 fn float_list(ck: &Check, sec: &str, key: &str, v: &toml::Value) -> Result<Vec<f64>, CaseError> {

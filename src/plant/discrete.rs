@@ -83,17 +83,22 @@ pub struct CombinedSystem {
     pub b: DMatrix<f64>,
     pub c: DMatrix<f64>,
     pub d: DMatrix<f64>,
-    /// State names: `act:<surface>:delta|rate|accel`, then the model's states.
+    /// State names: `act:<surface>:delta|rate|accel`, the model's states, `gust:<axis>`.
     pub state_names: Vec<String>,
-    /// Model outputs, then `delta_<surface>` (rad).
+    /// The model's core outputs, `delta_<surface>` (rad), the model's sensor outputs, the gust
+    /// angles (`w_gust`, `v_gust`, rad).
     pub outputs: Vec<Signal>,
     pub surfaces: Vec<String>,
+    /// Gust axes: inputs after the surface commands (their angle's rate, rad/s).
+    pub gusts: Vec<String>,
+    /// Trim true airspeed of the model, m/s (gust angles are gust velocities over it).
+    pub airspeed_m_s: f64,
     pub actuators: Vec<ActuatorSpec>,
     /// Index of each actuator's δ state; δ̇ (and δ̈) follow.
     pub actuator_offsets: Vec<usize>,
     /// Number of actuator states (they come first).
     pub n_actuator_states: usize,
-    /// Row of the first `delta_<surface>` output (= number of model outputs).
+    /// Row of the first `delta_<surface>` output (= number of the model's core outputs).
     pub delta_output_offset: usize,
 }
 
@@ -124,20 +129,26 @@ fn check_shape(m: &DMatrix<f64>, what: &str, r: usize, c: usize) -> Result<(), P
     check_finite(m, what)
 }
 
-/// Combines one actuator per surface (in `model.surfaces` order) with the model.
+/// Combines one actuator per surface (in `model.surfaces` order) with the model, and one gust
+/// integrator per gust axis of the model (see the module doc).
 pub fn combine(model: &ContinuousModel, actuators: &[ActuatorSpec]) -> Result<CombinedSystem, PlantError> {
     let nc = model.n_surfaces();
+    let ng = model.gusts.len();
+    let nch = nc + ng;
     let nm = model.a.nrows();
     let ny = model.c.nrows();
     check_shape(&model.a, "A", nm, nm)?;
-    check_shape(&model.b, "B", nm, 3 * nc)?;
+    check_shape(&model.b, "B", nm, 3 * nch)?;
     check_shape(&model.c, "C", ny, nm)?;
-    check_shape(&model.d, "D", ny, 3 * nc)?;
+    check_shape(&model.d, "D", ny, 3 * nch)?;
     if model.states.len() != nm {
         return Err(PlantError::Model(format!("{} state names for {nm} states", model.states.len())));
     }
     if model.outputs.len() != ny {
         return Err(PlantError::Model(format!("{} output names for {ny} outputs", model.outputs.len())));
+    }
+    if model.n_sensor_outputs > ny {
+        return Err(PlantError::Model(format!("{} sensor outputs of {ny} outputs", model.n_sensor_outputs)));
     }
     if actuators.len() != nc {
         return Err(PlantError::ActuatorCount { expected: nc, got: actuators.len() });
@@ -149,6 +160,11 @@ pub fn combine(model: &ContinuousModel, actuators: &[ActuatorSpec]) -> Result<Co
             return Err(PlantError::Model(format!("model already has an output named '{name}'")));
         }
     }
+    for g in &model.gusts {
+        if model.outputs.iter().any(|o| o.name == *g) {
+            return Err(PlantError::Model(format!("model already has an output named '{g}'")));
+        }
+    }
 
     let mut offsets = Vec::with_capacity(nc);
     let mut na = 0;
@@ -156,13 +172,19 @@ pub fn combine(model: &ContinuousModel, actuators: &[ActuatorSpec]) -> Result<Co
         offsets.push(na);
         na += spec.dynamics.order();
     }
-    let n = na + nm;
+    // States [x_act (na), x_m (nm), g (ng)]; inputs [δ_cmd − δ_trim (nc), ġ (ng)].
+    let n = na + nm + ng;
+    let g_off = na + nm;
+    let nu = nc + ng;
 
     let mut a = DMatrix::<f64>::zeros(n, n);
-    let mut b = DMatrix::<f64>::zeros(n, nc);
-    // Actuator output maps: rows δ_i, δ̇_i, δ̈_i over the actuator states, and feedthrough.
-    let mut cd = [DMatrix::<f64>::zeros(nc, na), DMatrix::<f64>::zeros(nc, na), DMatrix::<f64>::zeros(nc, na)];
-    let mut dd = [DMatrix::<f64>::zeros(nc, nc), DMatrix::<f64>::zeros(nc, nc), DMatrix::<f64>::zeros(nc, nc)];
+    let mut b = DMatrix::<f64>::zeros(n, nu);
+    // Channel output maps: rows v_i, v̇_i, v̈_i (surfaces, then gust axes) over the full state
+    // (actuator and gust columns only), and the feedthrough from the inputs.
+    let zc = || DMatrix::<f64>::zeros(nch, n);
+    let zd = || DMatrix::<f64>::zeros(nch, nu);
+    let mut cd = [zc(), zc(), zc()];
+    let mut dd = [zd(), zd(), zd()];
     let mut state_names = Vec::with_capacity(n);
     for (i, spec) in actuators.iter().enumerate() {
         let ss = spec.dynamics.state_space();
@@ -184,33 +206,58 @@ pub fn combine(model: &ContinuousModel, actuators: &[ActuatorSpec]) -> Result<Co
         }
     }
     state_names.extend(model.states.iter().map(|s| s.name.clone()));
+    // Gust integrators: ġ is the input, g the state; the gust's acceleration is 0.
+    for k in 0..ng {
+        b[(g_off + k, nc + k)] = 1.0;
+        cd[0][(nc + k, g_off + k)] = 1.0;
+        dd[1][(nc + k, nc + k)] = 1.0;
+        state_names.push(format!("gust:{}", model.gusts[k]));
+    }
 
-    let mut a_ma = DMatrix::<f64>::zeros(nm, na);
-    let mut b_m = DMatrix::<f64>::zeros(nm, nc);
-    let mut c_ma = DMatrix::<f64>::zeros(ny, na);
-    let mut d_m = DMatrix::<f64>::zeros(ny, nc);
+    let mut a_mch = DMatrix::<f64>::zeros(nm, n);
+    let mut b_m = DMatrix::<f64>::zeros(nm, nu);
+    let mut c_mch = DMatrix::<f64>::zeros(ny, n);
+    let mut d_m = DMatrix::<f64>::zeros(ny, nu);
     for q in 0..3 {
-        let bq = model.b.columns(q * nc, nc);
-        let dq = model.d.columns(q * nc, nc);
-        a_ma += bq * &cd[q];
+        let bq = model.b.columns(q * nch, nch);
+        let dq = model.d.columns(q * nch, nch);
+        a_mch += bq * &cd[q];
         b_m += bq * &dd[q];
-        c_ma += dq * &cd[q];
+        c_mch += dq * &cd[q];
         d_m += dq * &dd[q];
     }
-    a.view_mut((na, 0), (nm, na)).copy_from(&a_ma);
+    a.view_mut((na, 0), (nm, n)).copy_from(&a_mch);
     a.view_mut((na, na), (nm, nm)).copy_from(&model.a);
-    b.view_mut((na, 0), (nm, nc)).copy_from(&b_m);
+    b.view_mut((na, 0), (nm, nu)).copy_from(&b_m);
 
-    let mut c = DMatrix::<f64>::zeros(ny + nc, n);
-    let mut d = DMatrix::<f64>::zeros(ny + nc, nc);
-    c.view_mut((0, 0), (ny, na)).copy_from(&c_ma);
-    c.view_mut((0, na), (ny, nm)).copy_from(&model.c);
-    c.view_mut((ny, 0), (nc, na)).copy_from(&cd[0]);
-    d.view_mut((0, 0), (ny, nc)).copy_from(&d_m);
-    d.view_mut((ny, 0), (nc, nc)).copy_from(&dd[0]);
+    // Outputs: the model's core outputs, the actual deflections, the model's sensor outputs,
+    // the gust angles.
+    let n_core = ny - model.n_sensor_outputs;
+    let nso = model.n_sensor_outputs;
+    let rows = ny + nc + ng;
+    let mut c = DMatrix::<f64>::zeros(rows, n);
+    let mut d = DMatrix::<f64>::zeros(rows, nu);
+    let model_row = |r: usize| if r < n_core { r } else { r + nc };
+    for r in 0..ny {
+        let out = model_row(r);
+        for j in 0..n {
+            c[(out, j)] = c_mch[(r, j)];
+        }
+        for j in 0..nm {
+            c[(out, na + j)] += model.c[(r, j)];
+        }
+        for j in 0..nu {
+            d[(out, j)] = d_m[(r, j)];
+        }
+    }
+    c.view_mut((n_core, 0), (nc, n)).copy_from(&cd[0].rows(0, nc));
+    d.view_mut((n_core, 0), (nc, nu)).copy_from(&dd[0].rows(0, nc));
+    c.view_mut((ny + nc, 0), (ng, n)).copy_from(&cd[0].rows(nc, ng));
 
-    let mut outputs = model.outputs.clone();
+    let mut outputs: Vec<Signal> = model.outputs[..n_core].to_vec();
     outputs.extend(model.surfaces.iter().map(|s| Signal::new(aeroplant_proto::outputs::surface_deflection(s), "rad")));
+    outputs.extend(model.outputs[n_core..n_core + nso].iter().cloned());
+    outputs.extend(model.gusts.iter().map(|g| Signal::labelled(g.clone(), "rad", "gust angle")));
 
     Ok(CombinedSystem {
         a,
@@ -220,10 +267,12 @@ pub fn combine(model: &ContinuousModel, actuators: &[ActuatorSpec]) -> Result<Co
         state_names,
         outputs,
         surfaces: model.surfaces.clone(),
+        gusts: model.gusts.clone(),
+        airspeed_m_s: model.trim.v_m_s,
         actuators: actuators.to_vec(),
         actuator_offsets: offsets,
         n_actuator_states: na,
-        delta_output_offset: ny,
+        delta_output_offset: n_core,
     })
 }
 
@@ -571,19 +620,36 @@ impl DiscretePlant {
     /// `y` receives the last finite outputs.
     #[inline]
     pub fn step(&mut self, u_cmd: &[f64], y: &mut [f64]) -> StepOutcome {
-        let (n, m) = (self.n, self.m);
+        self.step_with_gust(u_cmd, &[], y)
+    }
+
+    /// As [`step`](Self::step), with the gust angles' rates `gust_rate` (rad/s, one per gust
+    /// axis of the model, held over the step; empty = 0): the gust angle is the plant's state,
+    /// so a rate (g_k+1 − g_k)/dt puts it exactly on a sampled gust profile at every step.
+    #[inline]
+    pub fn step_with_gust(&mut self, u_cmd: &[f64], gust_rate: &[f64], y: &mut [f64]) -> StepOutcome {
+        let n = self.n;
+        let nc = self.trim.len();
+        let ng = self.m - nc;
         assert_eq!(y.len(), self.y.len(), "output buffer length");
         if self.diverged {
             y.copy_from_slice(&self.y);
             return StepOutcome::Diverged;
         }
-        if u_cmd.len() != m || u_cmd.iter().any(|v| !v.is_finite()) {
+        let bad_gust = !(gust_rate.is_empty() || gust_rate.len() == ng) || gust_rate.iter().any(|v| !v.is_finite());
+        if u_cmd.len() != nc || u_cmd.iter().any(|v| !v.is_finite()) || bad_gust {
             y.copy_from_slice(&self.y);
             return StepOutcome::InvalidInput;
         }
         // Current [x; u]: the command enters the z vector (perturbation about trim).
-        for ((zu, &uc), &t) in self.z[n..].iter_mut().zip(u_cmd).zip(&self.trim) {
+        let (zc, zg) = self.z[n..].split_at_mut(nc);
+        for ((zu, &uc), &t) in zc.iter_mut().zip(u_cmd).zip(&self.trim) {
             *zu = uc - t;
+        }
+        if gust_rate.is_empty() {
+            zg.fill(0.0);
+        } else {
+            zg.copy_from_slice(gust_rate);
         }
         let (xn, un) = self.zn.split_at_mut(n);
         gemv_colmajor(xn, &self.g, &self.z);
@@ -663,7 +729,7 @@ impl DiscretePlant {
             return Err(IcError::NonFinite);
         }
         let off = self.sys.delta_output_offset;
-        if i >= off {
+        if i >= off && i < off + self.trim.len() {
             let l = self.sys.actuators[i - off].limits;
             if !l.contains(value) {
                 return Err(IcError::OutOfLimits { min: l.min, max: l.max });
@@ -722,8 +788,24 @@ impl DiscretePlant {
         self.n
     }
     /// Number of command inputs (= surfaces).
+    /// Surface commands per step (the gust inputs, if any, come separately).
     pub fn n_inputs(&self) -> usize {
-        self.m
+        self.trim.len()
+    }
+    /// Gust axes of the model (`w_gust`, `v_gust`), the order of
+    /// [`step_with_gust`](Self::step_with_gust)'s rates.
+    pub fn gusts(&self) -> &[String] {
+        &self.sys.gusts
+    }
+    /// Sets the gust angles (rad, one per gust axis; the plant's gust states), e.g. to the
+    /// sample at t = 0 of a turbulence field the plant starts in. Allocation-free.
+    pub fn set_gust_angles(&mut self, angles: &[f64]) {
+        let ng = self.sys.gusts.len();
+        let off = self.n - ng;
+        for (z, &a) in self.z[off..self.n].iter_mut().zip(angles) {
+            *z = a;
+        }
+        self.recompute_outputs();
     }
     pub fn n_outputs(&self) -> usize {
         self.y.len()

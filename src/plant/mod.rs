@@ -13,6 +13,7 @@
 
 pub mod actuator;
 pub mod discrete;
+pub mod gust_input;
 pub mod stability;
 pub mod synthetic;
 
@@ -21,3 +22,4 @@ pub use discrete::{
     combine, eigenvalues_balanced, spectral_radius, zoh, ActuatorInfo, CombinedSystem, DiscretePlant, IcError,
     PlantError, PlantInfo, PlantOptions, StepOutcome,
 };
+pub use gust_input::{GustInput, GustInputError};

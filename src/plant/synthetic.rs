@@ -142,6 +142,8 @@ pub fn synthetic_aircraft(n_modes: usize, n_lags: usize, surfaces: &[&str], seed
             inputs,
             outputs,
             surfaces: surfaces.iter().map(|s| s.to_string()).collect(),
+            gusts: Vec::new(),
+            n_sensor_outputs: 0,
             scenario: "aeroelastic".into(),
             trim: Trim {
                 v_m_s: 200.0,
@@ -166,6 +168,8 @@ pub fn model_from_matrices(a: DMatrix<f64>, b: DMatrix<f64>, c: DMatrix<f64>, d:
         inputs: (0..3 * nc).map(|i| Signal::new(format!("u{i}"), "1")).collect(),
         outputs: (0..ny).map(|i| Signal::new(format!("y{i}"), "1")).collect(),
         surfaces: (0..nc).map(|i| format!("s{i}")).collect(),
+        gusts: Vec::new(),
+        n_sensor_outputs: 0,
         a,
         b,
         c,

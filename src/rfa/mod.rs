@@ -36,6 +36,9 @@
 //!   either fit (variable projection), see `lagopt.rs`.
 //! * The **default fit** ([`policy::fit_physics`]): range, per-k weights and lag roots chosen
 //!   from the retained dynamics and the speeds of use, see `policy.rs`.
+//! * **Added columns** ([`fit_added_columns`], the gust columns): D and R of a fitted RFA held,
+//!   A1 and E of the new columns by linear least squares, A2 = 0, no new lag states; see
+//!   `added.rs`.
 //!
 //! # Constraints and weighting
 //!
@@ -64,6 +67,7 @@
 //! Indices in error messages and reports are 0-based for k, rows and columns; lag roots are
 //! named γ_1 … γ_n (1-based, as in the literature).
 
+mod added;
 mod lagopt;
 mod lsq;
 mod minstate;
@@ -72,6 +76,7 @@ mod report;
 mod roger;
 mod table;
 
+pub use added::{fit_added_columns, AddedColumns};
 pub use lagopt::{fit_optimised_lags, LagOptimisation, LagOptimisationReport};
 pub use report::{argand_series, ArgandSeries, FitReport, WorstEntry};
 pub use table::extrapolate_q0;

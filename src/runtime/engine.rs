@@ -36,6 +36,7 @@ use super::pacer::{OverrunPolicy, PaceResult, Pacer, Tick, WaitStrategy};
 use super::realtime::{apply_realtime, RealtimeSettings};
 use super::record::RecordProducer;
 use super::stats::TimingStats;
+use crate::plant::GustInput;
 use crate::plant::{DiscretePlant, IcError, StepOutcome};
 
 /// How the plant is clocked: the protocol's mode (`free_running`, `lockstep`, `batch`).
@@ -97,6 +98,8 @@ pub enum RuntimeError {
     TooManySurfaces(usize),
     #[error("state_decimation must be ≥ 1")]
     Decimation,
+    #[error("gust inputs: {0}")]
+    Gust(String),
 }
 
 /// The transports the loop drives.
@@ -138,6 +141,9 @@ pub fn dt_ns(dt_s: f64) -> u64 {
 /// The runtime: plant + command hold + clock + statistics.
 pub struct Runtime<C: Clock> {
     plant: DiscretePlant,
+    /// The gust inputs, when the model has gust axes (an empty schedule until disturbances are
+    /// configured or a gust is started).
+    gust: Option<GustInput>,
     clock: C,
     s: RuntimeSettings,
     cmd: CommandProcessor,
@@ -185,10 +191,18 @@ impl<C: Clock> Runtime<C> {
         };
         let limits: Vec<_> = plant.actuators().iter().map(|a| a.limits).collect();
         let cmd = CommandProcessor::new(plant.trim_command(), &limits, s.watchdog, now);
+        let gust = if plant.gusts().is_empty() {
+            None
+        } else {
+            let calm = crate::disturbance::Disturbances::new(plant.combined().airspeed_m_s, None)
+                .map_err(|e| RuntimeError::Gust(e.to_string()))?;
+            Some(GustInput::new(calm, plant.gusts(), plant.dt_s()).map_err(|e| RuntimeError::Gust(e.to_string()))?)
+        };
         let y = plant.outputs().to_vec();
         let mut out = Box::<OutgoingState>::default();
         out.n = y.len() as u16;
         Ok(Self {
+            gust,
             plant,
             clock,
             s,
@@ -212,6 +226,18 @@ impl<C: Clock> Runtime<C> {
             ticks_since_status: 0,
             warnings: Vec::new(),
         })
+    }
+
+    /// Flies the plant through `g` (turbulence and scheduled gusts) from t = 0: the plant's gust
+    /// angles start at the sample at t = 0.
+    pub fn set_gust_input(&mut self, g: GustInput) {
+        self.plant.set_gust_angles(g.initial_angles());
+        self.y.copy_from_slice(self.plant.outputs());
+        self.gust = Some(g);
+    }
+
+    pub fn gust_input(&self) -> Option<&GustInput> {
+        self.gust.as_ref()
     }
 
     /// Rows are pushed for every plant step from now on.
@@ -342,7 +368,14 @@ impl<C: Clock> Runtime<C> {
 
     /// One plant step with the held command; records the row.
     fn do_step(&mut self) -> StepOutcome {
-        let outcome = self.plant.step(self.cmd.held(), &mut self.y);
+        let outcome = match &mut self.gust {
+            None => self.plant.step(self.cmd.held(), &mut self.y),
+            Some(g) => {
+                let t_next_s = (self.step_index + 1) as f64 * self.plant.dt_s();
+                let rates = g.rates(t_next_s);
+                self.plant.step_with_gust(self.cmd.held(), rates, &mut self.y)
+            }
+        };
         self.last_outcome = outcome;
         if matches!(outcome, StepOutcome::Ok | StepOutcome::Saturated) {
             self.step_index += 1;
@@ -376,6 +409,10 @@ impl<C: Clock> Runtime<C> {
         let (reply, changed) = match req.op {
             ControlOp::ResetToTrim => {
                 self.plant.reset_to_trim();
+                if let Some(g) = &mut self.gust {
+                    g.reset();
+                    self.plant.set_gust_angles(g.initial_angles());
+                }
                 self.y.copy_from_slice(self.plant.outputs());
                 self.cmd.reset_hold(now);
                 self.epoch = self.epoch.wrapping_add(1);
@@ -418,6 +455,35 @@ impl<C: Clock> Runtime<C> {
             ControlOp::Pause => {
                 self.paused = true;
                 (ok, false)
+            }
+            ControlOp::StartGust { axis, gradient_m, amplitude_m_s, t0_s } => {
+                let t_now = self.step_index as f64 * self.plant.dt_s();
+                let t0 = t0_s.unwrap_or(t_now);
+                match &mut self.gust {
+                    None => (
+                        Self::refuse(
+                            req.id,
+                            self.step_index,
+                            format_args!("gust: the model has no gust inputs (no [aero.gust] columns in its case)"),
+                        ),
+                        false,
+                    ),
+                    Some(_) if t0 < t_now => (
+                        Self::refuse(
+                            req.id,
+                            self.step_index,
+                            format_args!("gust: t0_s = {t0} s is before the plant time {t_now} s"),
+                        ),
+                        false,
+                    ),
+                    Some(g) => match crate::disturbance::OneMinusCosine::new(axis, gradient_m, amplitude_m_s, t0) {
+                        Err(e) => (Self::refuse(req.id, self.step_index, format_args!("gust: {e}")), false),
+                        Ok(gust) => match g.schedule(gust) {
+                            Ok(()) => (ok, false),
+                            Err(e) => (Self::refuse(req.id, self.step_index, format_args!("gust: {e}")), false),
+                        },
+                    },
+                }
             }
             ControlOp::Resume => {
                 self.paused = false;

@@ -106,14 +106,30 @@ pub trait CommandSource {
 
 /// Wakes the runtime's lockstep wait the moment a command or a control request arrives: the
 /// transports [`ring`](Doorbell::ring) it from their receive paths (zenoh's subscriber callback,
-/// the iceoryx2 "new command" listener, the control broker), the real-time thread
-/// [`wait`](Doorbell::wait)s on it with a bounded timeout, so a lost ring costs at most one
-/// timeout. Ringing is a flag plus `Thread::unpark` (a futex wake when the thread is parked):
-/// no allocation, no lock.
-#[derive(Debug, Default)]
+/// the control broker), the real-time thread [`wait`](Doorbell::wait)s on it with a bounded
+/// timeout, so a lost ring costs at most one timeout. Ringing is a flag plus `Thread::unpark`
+/// (a futex wake when the thread is parked): no allocation, no lock.
+///
+/// When a transport lets the real-time thread block on its own arrival event (iceoryx2: the
+/// thread waits on the command event's listener, so a shared-memory command costs one wake-up,
+/// not a relay through a second thread), that transport installs a [`relay`](Doorbell::set_relay):
+/// every ring then fires the transport's event instead, and the real-time thread has one thing
+/// to wait on whatever woke it. The relay is held weakly: once the transport is dropped, rings
+/// fall back to the unpark.
+#[derive(Default)]
 pub struct Doorbell {
     rung: std::sync::atomic::AtomicBool,
     waiter: std::sync::OnceLock<std::thread::Thread>,
+    relay: std::sync::OnceLock<std::sync::Weak<dyn Fn() + Send + Sync>>,
+}
+
+impl std::fmt::Debug for Doorbell {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Doorbell")
+            .field("rung", &self.rung)
+            .field("relayed", &self.relay.get().is_some_and(|w| w.strong_count() > 0))
+            .finish()
+    }
 }
 
 impl Doorbell {
@@ -126,9 +142,19 @@ impl Doorbell {
         let _ = self.waiter.set(std::thread::current());
     }
 
+    /// Routes every later ring through `relay` while it is alive (the first call wins; false
+    /// when a relay was already set).
+    pub fn set_relay(&self, relay: &std::sync::Arc<dyn Fn() + Send + Sync>) -> bool {
+        self.relay.set(std::sync::Arc::downgrade(relay)).is_ok()
+    }
+
     /// Something arrived.
     pub fn ring(&self) {
         use std::sync::atomic::Ordering;
+        if let Some(relay) = self.relay.get().and_then(std::sync::Weak::upgrade) {
+            relay();
+            return;
+        }
         if !self.rung.swap(true, Ordering::AcqRel) {
             if let Some(t) = self.waiter.get() {
                 t.unpark();
@@ -177,6 +203,14 @@ pub enum ControlOp {
     /// paused (one per tick); refused otherwise.
     Step {
         steps: u64,
+    },
+    /// Start a 1 − cos gust (gradient H in m, amplitude U in m/s TAS) at plant time `t0_s`
+    /// (`None`: now); refused when the model has no such gust input.
+    StartGust {
+        axis: crate::disturbance::GustAxis,
+        gradient_m: f64,
+        amplitude_m_s: f64,
+        t0_s: Option<f64>,
     },
 }
 
@@ -432,5 +466,28 @@ mod doorbell_tests {
         d.wait(Duration::from_secs(30));
         assert!(t.elapsed() < Duration::from_secs(10), "woken by the ring, not by the 30 s timeout");
         h.join().unwrap();
+    }
+
+    #[test]
+    fn a_live_relay_takes_the_rings_and_a_dropped_one_falls_back_to_the_unpark() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        use std::sync::Arc;
+        let d = Doorbell::new();
+        d.register_current_thread();
+        let fired = Arc::new(AtomicUsize::new(0));
+        let f = fired.clone();
+        let relay: Arc<dyn Fn() + Send + Sync> = Arc::new(move || {
+            f.fetch_add(1, Ordering::Relaxed);
+        });
+        assert!(d.set_relay(&relay));
+        d.ring();
+        d.ring();
+        assert_eq!(fired.load(Ordering::Relaxed), 2);
+        drop(relay);
+        d.ring();
+        assert_eq!(fired.load(Ordering::Relaxed), 2, "a dropped relay is not called");
+        let t = Instant::now();
+        d.wait(Duration::from_secs(30));
+        assert!(t.elapsed() < Duration::from_secs(10), "the ring after the relay went set the flag");
     }
 }

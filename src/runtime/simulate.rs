@@ -12,7 +12,7 @@ use super::command::{CommandProcessor, WatchdogSettings};
 use super::engine::dt_ns;
 use super::io::IncomingCommand;
 use super::record::RecordRow;
-use crate::plant::{DiscretePlant, StepOutcome};
+use crate::plant::{DiscretePlant, GustInput, StepOutcome};
 
 /// Offline input errors.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -50,6 +50,21 @@ pub struct SimOutput {
 /// Runs `n_steps` steps from the plant's current state. Commands are validated exactly as the
 /// runtime validates them (an invalid one is an error naming the step).
 pub fn simulate(plant: &mut DiscretePlant, inputs: Inputs<'_>, n_steps: u64) -> Result<SimOutput, SimError> {
+    simulate_through(plant, inputs, n_steps, None)
+}
+
+/// [`simulate`] flying through `gust` (turbulence and scheduled gusts, from t = 0: the plant's
+/// gust angles start at its sample at t = 0), with the runtime's exact sequence of samples, so a
+/// lockstep run with the same settings and seed is bit-identical.
+pub fn simulate_through(
+    plant: &mut DiscretePlant,
+    inputs: Inputs<'_>,
+    n_steps: u64,
+    mut gust: Option<&mut GustInput>,
+) -> Result<SimOutput, SimError> {
+    if let Some(g) = gust.as_deref() {
+        plant.set_gust_angles(g.initial_angles());
+    }
     let nc = plant.n_inputs();
     let dt = dt_ns(plant.dt_s());
     let limits: Vec<_> = plant.actuators().iter().map(|a| a.limits).collect();
@@ -80,7 +95,14 @@ pub fn simulate(plant: &mut DiscretePlant, inputs: Inputs<'_>, n_steps: u64) -> 
         }
         let cmd = IncomingCommand::new(k, k + 1, 0, &u);
         proc.offer(&cmd, k * dt).map_err(|r| SimError::Input { step: k, reason: r.describe().to_string() })?;
-        match plant.step(proc.held(), &mut y) {
+        let outcome = match gust.as_deref_mut() {
+            None => plant.step(proc.held(), &mut y),
+            Some(g) => {
+                let rates = g.rates((k + 1) as f64 * plant.dt_s());
+                plant.step_with_gust(proc.held(), rates, &mut y)
+            }
+        };
+        match outcome {
             StepOutcome::Ok => {}
             StepOutcome::Saturated => out.saturated_steps += 1,
             StepOutcome::Diverged => {

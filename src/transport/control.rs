@@ -198,6 +198,23 @@ impl ControlBroker {
                 Err(why) => PReply::refused(why),
             },
             Control::Step { steps } => self.submit(&mut g, &[ControlOp::Step { steps: *steps }], "step"),
+            Control::Gust { axis, gradient_m, amplitude_m_s, t0_s } => {
+                let axis = match axis.as_str() {
+                    "vertical" => crate::disturbance::GustAxis::Vertical,
+                    "lateral" => crate::disturbance::GustAxis::Lateral,
+                    other => {
+                        return PReply::refused(format!(
+                            "gust: axis must be \"vertical\" or \"lateral\", got '{other}'"
+                        ))
+                    }
+                };
+                if !(gradient_m.is_finite() && amplitude_m_s.is_finite() && t0_s.is_none_or(|t| t.is_finite())) {
+                    return PReply::refused("gust: gradient_m, amplitude_m_s and t0_s must be finite");
+                }
+                let op =
+                    ControlOp::StartGust { axis, gradient_m: *gradient_m, amplitude_m_s: *amplitude_m_s, t0_s: *t0_s };
+                self.submit(&mut g, &[op], "gust")
+            }
         }
     }
 

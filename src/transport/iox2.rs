@@ -7,7 +7,7 @@
 //! | `aeroplant/<id>/state` | publish-subscribe `StateSample` | history 1, safe overflow, subscriber buffer 8, ≤ [`Iox2Settings::max_subscribers`] subscribers |
 //! | `aeroplant/<id>/state` | event | the plant notifies after each sample |
 //! | `aeroplant/<id>/command` | publish-subscribe `CommandSample` | history 1, safe overflow, buffer 8, ≤ [`Iox2Settings::max_controllers`] publishers |
-//! | `aeroplant/<id>/command` | event | controllers notify after each sample; the plant's wake thread listens and wakes the lockstep runtime |
+//! | `aeroplant/<id>/command` | event | controllers notify after each sample; the plant's real-time thread listens (lockstep wakes on it); the plant's doorbell relay notifies it for zenoh commands and control requests |
 //! | `aeroplant/<id>/{info,status,control}` | request-response `[u8]` → `[u8]` | JSON, see `aeroplant_proto::client` |
 //!
 //! Who runs where:
@@ -17,7 +17,10 @@
 //!   `notify` (non-blocking; safe overflow means a slow subscriber never blocks the plant);
 //!   `poll_latest` drains the command subscriber without blocking, checks each sample
 //!   (version, padding, length; stale samples from before this plant started are discarded),
-//!   admits it through [`Wire::admit`] and keeps the newest.
+//!   admits it through [`Wire::admit`] and keeps the newest. In lockstep the real-time thread
+//!   blocks on the command event's listener (`wait_for_arrival`), so a command over shared
+//!   memory wakes it directly; the doorbell's rings (zenoh commands, control requests) are
+//!   relayed to the same event by a thread-safe notifier.
 //! * [`Iox2Services`] runs the three request-response servers on their own thread and node
 //!   (Control waits for the runtime; that must not happen on the real-time thread).
 //!
@@ -33,6 +36,7 @@ use std::time::{Duration, Instant};
 
 use aeroplant_proto::client::{iox_control, iox_info, iox_status};
 use aeroplant_proto::{encode_json, CommandSample, StateSample};
+use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
@@ -103,15 +107,11 @@ fn retry<T, E: std::fmt::Debug>(what: &str, mut f: impl FnMut() -> Result<T, E>)
     }
 }
 
-fn node(settings: &Iox2Settings, name: &str) -> Result<Node<ipc::Service>, TransportError> {
+fn node<S: iceoryx2::service::Service>(settings: &Iox2Settings, name: &str) -> Result<Node<S>, TransportError> {
     let cfg = aeroplant_proto::client::iox2_config(settings.prefix.as_deref()).map_err(|e| ierr("config", e))?;
     let name = NodeName::new(name).map_err(|e| ierr("node name", e))?;
     let node = retry("create node", || {
-        NodeBuilder::new()
-            .name(&name)
-            .config(&cfg)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
+        NodeBuilder::new().name(&name).config(&cfg).signal_handling_mode(SignalHandlingMode::Disabled).create::<S>()
     })?;
     // Resources of crashed processes (dead nodes) would otherwise block or confuse the services.
     let _ = node.try_cleanup_dead_nodes();
@@ -125,89 +125,47 @@ fn service_name(s: &str) -> Result<ServiceName, TransportError> {
 /// Real-time side, commands.
 pub struct Iox2Commands {
     sub: Subscriber<ipc::Service, CommandSample, ()>,
+    /// On the command event: the lockstep runtime blocks here (see [`CommandSource::wait_for_arrival`]).
+    listener: Listener<ipc::Service>,
     wire: Arc<Wire>,
     /// Holding the command event service's factory keeps the service (and its QoS).
     _cmd_event: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
-    /// The wake thread: waits on the command event and rings the runtime's doorbell.
-    wake: Option<(Arc<AtomicBool>, JoinHandle<()>)>,
+    /// The doorbell's relay (see [`crate::runtime::Doorbell::set_relay`]): a ring from another
+    /// source fires the command event, so `listener` is the one thing the runtime waits on.
+    _relay: Arc<dyn Fn() + Send + Sync>,
 }
 
-impl Drop for Iox2Commands {
-    fn drop(&mut self) {
-        if let Some((stop, t)) = self.wake.take() {
-            stop.store(true, Ordering::Release);
-            let _ = t.join();
-        }
-    }
-}
-
-/// The command event service with the plant's QoS (the real-time side creates it, the wake
-/// thread opens the same one).
-fn command_event_service(
-    node: &Node<ipc::Service>,
+/// The command event service with the plant's QoS (the real-time side creates it, the relay
+/// opens the same one). Notifiers: the controllers plus the relay.
+fn command_event_service<S: iceoryx2::service::Service>(
+    node: &Node<S>,
     settings: &Iox2Settings,
     name: &ServiceName,
     what: &str,
-) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, TransportError> {
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, TransportError> {
     retry(what, || {
         node.service_builder(name)
             .event()
-            .max_notifiers(settings.max_controllers)
+            .max_notifiers(settings.max_controllers + 1)
             .max_listeners(4)
             .max_nodes(settings.max_nodes())
             .open_or_create()
     })
 }
 
-/// Longest wait of the wake thread's listener before it looks at its stop flag.
-const WAKE_POLL: Duration = Duration::from_millis(50);
-
-/// The wake thread: its own node and a listener on the command event service (which
-/// controllers notify after each sample); every event rings `wire.doorbell`, so the lockstep
-/// runtime starts the step when the command arrives instead of at its next poll.
-fn spawn_waker(settings: &Iox2Settings, wire: Arc<Wire>) -> Result<(Arc<AtomicBool>, JoinHandle<()>), TransportError> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let (tx, rx) = mpsc::channel::<Result<(), TransportError>>();
-    let (st, settings) = (stop.clone(), settings.clone());
-    let t = std::thread::Builder::new()
-        .name("aeroplant-iox2wake".into())
-        .spawn(move || {
-            let made = (|| -> Result<_, TransportError> {
-                let node = node(&settings, &format!("aeroplant-wake-{}", wire.keys.id))?;
-                let name = service_name(&wire.keys.iox_command_event)?;
-                let ev = command_event_service(&node, &settings, &name, "command event service (wake)")?;
-                let listener = ev.listener_builder().create().map_err(|e| ierr("command listener", e))?;
-                Ok((node, ev, listener))
-            })();
-            let (_node, _ev, listener) = match made {
-                Ok(x) => {
-                    let _ = tx.send(Ok(()));
-                    x
-                }
-                Err(e) => {
-                    let _ = tx.send(Err(e));
-                    return;
-                }
-            };
-            while !st.load(Ordering::Acquire) {
-                let mut got = false;
-                if listener.timed_wait(|_| got = true, WAKE_POLL).is_err() {
-                    std::thread::sleep(Duration::from_millis(1));
-                }
-                if got {
-                    wire.doorbell.ring();
-                }
-            }
-        })
-        .map_err(|e| TransportError::Setup(format!("iceoryx2 wake thread: {e}")))?;
-    match rx.recv() {
-        Ok(Ok(())) => Ok((stop, t)),
-        Ok(Err(e)) => {
-            let _ = t.join();
-            Err(e)
-        }
-        Err(_) => Err(TransportError::Iox2("wake thread ended during start-up".into())),
-    }
+/// The doorbell relay: its own thread-safe node (same shared-memory layout as `ipc`; only the
+/// in-process locking differs, so its ports may be used from any thread) with a notifier on the
+/// command event. Zenoh's subscriber callback and the control broker ring the doorbell from
+/// their threads; through the relay that wakes the real-time thread's listener directly.
+fn doorbell_relay(settings: &Iox2Settings, wire: &Wire) -> Result<Arc<dyn Fn() + Send + Sync>, TransportError> {
+    let node = node::<ipc_threadsafe::Service>(settings, &format!("aeroplant-relay-{}", wire.keys.id))?;
+    let name = service_name(&wire.keys.iox_command_event)?;
+    let ev = command_event_service(&node, settings, &name, "command event service (relay)")?;
+    let notifier = ev.notifier_builder().create().map_err(|e| ierr("relay notifier", e))?;
+    Ok(Arc::new(move || {
+        let _keep = (&node, &ev);
+        let _ = notifier.notify();
+    }))
 }
 
 /// Real-time side, states.
@@ -262,10 +220,12 @@ pub fn create_rt(settings: &Iox2Settings, wire: Arc<Wire>) -> Result<(Iox2Comman
     let publisher = state_svc.publisher_builder().create().map_err(|e| ierr("state publisher", e))?;
     let notifier = state_ev.notifier_builder().create().map_err(|e| ierr("state notifier", e))?;
     let sub = cmd_svc.subscriber_builder().buffer_size(8).create().map_err(|e| ierr("command subscriber", e))?;
-    // The plant creates the command event service so that its QoS wins; its wake thread
-    // listens on it (see `spawn_waker`).
-    let wake = Some(spawn_waker(settings, wire.clone())?);
-    let commands = Iox2Commands { sub, wire: wire.clone(), _cmd_event: cmd_ev, wake };
+    // The plant creates the command event service so that its QoS wins; the real-time thread
+    // listens on it, and the doorbell relays other sources' rings to it.
+    let listener = cmd_ev.listener_builder().create().map_err(|e| ierr("command listener", e))?;
+    let relay = doorbell_relay(settings, &wire)?;
+    wire.doorbell.set_relay(&relay);
+    let commands = Iox2Commands { sub, listener, wire: wire.clone(), _cmd_event: cmd_ev, _relay: relay };
     let states = Iox2States { publisher, notifier, scratch: Box::new(StateSample::empty()), wire, _node: node };
     Ok((commands, states))
 }
@@ -302,6 +262,12 @@ impl CommandSource for Iox2Commands {
             }
         }
         newest
+    }
+
+    /// Blocks on the command event (a controller's notify after its sample, or a relayed ring)
+    /// for at most `timeout_ns`, then drains the pending events.
+    fn wait_for_arrival(&mut self, timeout_ns: u64) -> bool {
+        self.listener.timed_wait(|_| {}, Duration::from_nanos(timeout_ns)).is_ok()
     }
 }
 

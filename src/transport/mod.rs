@@ -415,7 +415,12 @@ impl CommandSource for FanoutCommands<'_> {
         best
     }
 
+    /// A source that can block on its own arrival event (iceoryx2, which relays the doorbell's
+    /// rings to that event) is waited on directly; otherwise the doorbell.
     fn wait_for_arrival(&mut self, timeout_ns: u64) -> bool {
+        if self.0.iter_mut().any(|s| s.wait_for_arrival(timeout_ns)) {
+            return true;
+        }
         match self.1 {
             Some(d) => {
                 d.wait(std::time::Duration::from_nanos(timeout_ns));

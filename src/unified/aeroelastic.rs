@@ -36,7 +36,8 @@ pub enum PipelineError {
     Assembly(#[from] AssemblyError),
 }
 
-/// Tabulated aerodynamics of one Mach number, columns [modes | controls], internal sign.
+/// Tabulated aerodynamics of one Mach number, columns [modes | controls | gust axes], internal
+/// sign.
 #[derive(Debug, Clone)]
 pub struct MachTable {
     pub label: String,
@@ -47,7 +48,10 @@ pub struct MachTable {
 /// Structure and aerodynamics of a case over all of its modes.
 #[derive(Debug, Clone)]
 pub struct CaseMatrices {
+    /// M, C, K, M_c over all modes (M_c over the surfaces only) and the sensor shapes.
     pub structure: Structure,
+    /// The gust axes whose columns follow the controls in every Mach table.
+    pub gusts: Vec<crate::model::GustAxis>,
     /// The primary Mach set first.
     pub aero: Vec<MachTable>,
     pub structure_file: PathBuf,
@@ -118,6 +122,11 @@ pub fn load_matrices(case: &Case) -> Result<CaseMatrices, PipelineError> {
     }
     let af = Op4File::read(&ae.file)?;
     let sign = ae.sign.to_internal();
+    let gust_file = match &ae.gust {
+        Some(g) => Some((Op4File::read(&g.file)?, g)),
+        None => None,
+    };
+    let sensors = load_sensors(case, n)?;
     let mut aero = Vec::new();
     for set in &ae.sets {
         if !set.qhc_names.is_empty() && nc == 0 {
@@ -163,6 +172,33 @@ pub fn load_matrices(case: &Case) -> Result<CaseMatrices, PipelineError> {
                     });
                 }
             }
+            if let Some((gf, gspec)) = &gust_file {
+                let gn = &set.qhg_names[i];
+                let qhg = gf.get(gn)?.to_complex();
+                let ng = gspec.axes.len();
+                if qhg.shape() != (n, ng) {
+                    return Err(PipelineError::Matrix {
+                        file: gspec.file.clone(),
+                        matrix: gn.clone(),
+                        message: format!(
+                            "is {}x{} but the case has {n} modes and {ng} gust columns",
+                            qhg.nrows(),
+                            qhg.ncols()
+                        ),
+                    });
+                }
+                if let Some(idx) = qhg.iter().position(|z| !(z.re.is_finite() && z.im.is_finite())) {
+                    return Err(PipelineError::Matrix {
+                        file: gspec.file.clone(),
+                        matrix: gn.clone(),
+                        message: format!("non-finite entry ({}, {}) at k = {}", idx % n, idx / n, set.k[i]),
+                    });
+                }
+                let mut qg = DMatrix::zeros(n, n + nc + ng);
+                qg.view_mut((0, 0), (n, n + nc)).copy_from(&q);
+                qg.view_mut((0, n + nc), (n, ng)).copy_from(&qhg);
+                q = qg;
+            }
             blocks.push(q * Complex::new(sign, 0.0));
         }
         let table = GafTable::new(set.k.clone(), blocks).map_err(|err| PipelineError::Fit {
@@ -173,11 +209,40 @@ pub fn load_matrices(case: &Case) -> Result<CaseMatrices, PipelineError> {
         aero.push(MachTable { label: set.label.clone(), mach: set.mach, table });
     }
     Ok(CaseMatrices {
-        structure: Structure { m, c, k, m_c },
+        structure: Structure { m, c, k, m_c, sensors },
+        gusts: ae.gust.as_ref().map(|g| g.axes.clone()).unwrap_or_default(),
         aero,
         structure_file: st.file.clone(),
         aero_file: ae.file.clone(),
     })
+}
+
+/// The `[[sensors]]` mode shapes (6 × n real each), files read once each.
+fn load_sensors(case: &Case, n: usize) -> Result<Vec<super::SensorShape>, PipelineError> {
+    let mut files: Vec<(PathBuf, Op4File)> = Vec::new();
+    let mut out = Vec::with_capacity(case.sensors.len());
+    for s in &case.sensors {
+        if !files.iter().any(|(p, _)| *p == s.file) {
+            files.push((s.file.clone(), Op4File::read(&s.file)?));
+        }
+        let f = &files.iter().find(|(p, _)| *p == s.file).expect("just read").1;
+        let m = f.get(&s.matrix)?.to_real()?;
+        if m.shape() != (6, n) {
+            return Err(PipelineError::Matrix {
+                file: s.file.clone(),
+                matrix: s.matrix.clone(),
+                message: format!(
+                    "is {}x{} but sensor '{}' needs 6x{n} (ux, uy, uz, rx, ry, rz x modes)",
+                    m.nrows(),
+                    m.ncols(),
+                    s.name
+                ),
+            });
+        }
+        check_finite(&s.file, &s.matrix, m.iter().copied())?;
+        out.push(super::SensorShape { name: s.name.clone(), phs: m });
+    }
+    Ok(out)
 }
 
 /// Which elastic modes to keep.
@@ -257,6 +322,8 @@ pub struct AssemblyResult {
     pub invariance_max_correction: Option<f64>,
     /// What the physics-chosen fit chose (when it was used).
     pub physics: Option<PhysicsFitReport>,
+    /// The gust columns' fit, when the case has them.
+    pub gust_fit: Option<GustFit>,
 }
 
 /// Indices of the modes a scenario keeps.
@@ -293,8 +360,9 @@ pub fn select_modes(case: &Case, scenario: Scenario, sel: &ElasticSelection) -> 
     Ok(idx)
 }
 
-/// Reduce structure and table to the selected modes (controls kept).
-fn reduce(s: &Structure, t: &GafTable, idx: &[usize], n_all: usize) -> (Structure, GafTable) {
+/// Reduce structure and table to the selected modes (controls and gust columns kept; M_c gets a
+/// zero column per gust axis, sensor shapes the selected columns).
+fn reduce(s: &Structure, t: &GafTable, idx: &[usize], n_all: usize, ng: usize) -> (Structure, GafTable) {
     let n = idx.len();
     let nc = s.m_c.ncols();
     let pick = |m: &DMatrix<f64>| DMatrix::from_fn(n, n, |i, j| m[(idx[i], idx[j])]);
@@ -302,18 +370,27 @@ fn reduce(s: &Structure, t: &GafTable, idx: &[usize], n_all: usize) -> (Structur
         m: pick(&s.m),
         c: pick(&s.c),
         k: pick(&s.k),
-        m_c: DMatrix::from_fn(n, nc, |i, j| s.m_c[(idx[i], j)]),
+        m_c: DMatrix::from_fn(n, nc + ng, |i, j| if j < nc { s.m_c[(idx[i], j)] } else { 0.0 }),
+        sensors: s
+            .sensors
+            .iter()
+            .map(|x| super::SensorShape {
+                name: x.name.clone(),
+                phs: DMatrix::from_fn(6, n, |i, j| x.phs[(i, idx[j])]),
+            })
+            .collect(),
     };
-    let cols: Vec<usize> = idx.iter().copied().chain(n_all..n_all + nc).collect();
+    let cols: Vec<usize> = idx.iter().copied().chain(n_all..n_all + nc + ng).collect();
     let q = t.q.iter().map(|q| DMatrix::from_fn(n, cols.len(), |i, j| q[(idx[i], cols[j])])).collect();
     (st, GafTable { k: t.k.clone(), q })
 }
 
-/// Split a fitted RFA over [modes | controls] columns into [`AeroMatrices`].
-pub fn split_rfa(rfa: &Rfa, n: usize) -> AeroMatrices {
+/// Split a fitted RFA over [modes | controls | gust axes] columns into [`AeroMatrices`].
+pub fn split_rfa(rfa: &Rfa, n: usize, gusts: &[crate::model::GustAxis]) -> AeroMatrices {
     let nc = rfa.a0.ncols() - n;
     let na = rfa.r.len();
     AeroMatrices {
+        gusts: gusts.to_vec(),
         a0: rfa.a0.columns(0, n).into_owned(),
         a1: rfa.a1.columns(0, n).into_owned(),
         a2: rfa.a2.columns(0, n).into_owned(),
@@ -377,6 +454,18 @@ pub struct Prepared {
     pub double_matching_max_correction: Option<f64>,
     pub enforce_invariance: bool,
     pub physics: Option<PhysicsFitReport>,
+    /// The gust columns' fit (D and R of the main fit held, see [`rfa::fit_added_columns`]).
+    pub gust_fit: Option<GustFit>,
+}
+
+/// How well the gust columns were fitted.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GustFit {
+    pub axes: Vec<String>,
+    /// Max over fitted k of ‖Q_fit − Q‖_F / ‖Q‖_F over the gust columns.
+    pub max_k_error: f64,
+    /// (k, error) at every fitted k.
+    pub k_error: Vec<(f64, f64)>,
 }
 
 /// Select modes, double-match, fit.
@@ -387,14 +476,23 @@ pub fn prepare(case: &Case, mats: &CaseMatrices, opts: &AssemblyOptions) -> Resu
     })?;
     let idx = select_modes(case, opts.scenario, &opts.elastic)?;
     let n_all = case.modes.len();
-    let (st, mut table) = reduce(&mats.structure, &mt.table, &idx, n_all);
+    let ng = mats.gusts.len();
+    let (st, mut table) = reduce(&mats.structure, &mt.table, &idx, n_all, ng);
     let n = idx.len();
     let mut dm = None;
-    let rigid = rigid_aero_for(case, &idx, &case.flight);
+    let rigid = rigid_aero_for(case, &idx, &case.flight, &mats.gusts);
     if let (Some(r), true) = (&rigid, opts.double_matching) {
         dm = Some(double_match(&mut table, r, n));
     }
     let n_rigid = idx.iter().filter(|&&i| case.modes[i].kind == ModeKind::Rigid).count();
+    // The structural and control columns are fitted first; the gust columns after, on the
+    // lag states that fit chose.
+    let main_table = if ng == 0 {
+        table.clone()
+    } else {
+        let w = table.n_cols() - ng;
+        GafTable { k: table.k.clone(), q: table.q.iter().map(|q| q.columns(0, w).into_owned()).collect() }
+    };
     let mut fit_opts = opts.fit.clone();
     // The slope constraint keeps rigid-body roots physical when the rigid rows come from the
     // panel data (bah_plane). With derivatives the rigid rows' A0/A1 are replaced after the fit
@@ -413,7 +511,7 @@ pub fn prepare(case: &Case, mats: &CaseMatrices, opts: &AssemblyOptions) -> Resu
             let needs = FitNeeds {
                 omega_max_rad_s: omega_max(
                     &st,
-                    &table,
+                    &main_table,
                     case.reference.b_semichord,
                     case.flight.rho,
                     v_min,
@@ -428,7 +526,7 @@ pub fn prepare(case: &Case, mats: &CaseMatrices, opts: &AssemblyOptions) -> Resu
                 k_diag: st.k.diagonal().iter().copied().collect(),
             };
             let (rfa, rep, phys) =
-                rfa::policy::fit_physics(&table, &fit_opts, &needs, choice, !opts.scenario.has_lags())
+                rfa::policy::fit_physics(&main_table, &fit_opts, &needs, choice, !opts.scenario.has_lags())
                     .map_err(fit_err)?;
             (rfa, rep, Some(phys))
         }
@@ -439,12 +537,32 @@ pub fn prepare(case: &Case, mats: &CaseMatrices, opts: &AssemblyOptions) -> Resu
                 fit_opts.method = rfa::FitMethod::Roger;
                 fit_opts.lags = rfa::LagRule::List(Vec::new());
             }
-            let (rfa, rep) = rfa::fit(&table, &fit_opts).map_err(fit_err)?;
+            let (rfa, rep) = rfa::fit(&main_table, &fit_opts).map_err(fit_err)?;
             (rfa, rep, None)
         }
     };
-    let aero_fit = split_rfa(&fitted, n);
+    // The gust columns: fitted after the others with their lag states held (no new states,
+    // A2 = 0), on the same k and weights.
+    let mut gust_fit = None;
+    let mut fitted = fitted;
+    if ng > 0 {
+        let ncols = main_table.n_cols();
+        let gust_table =
+            GafTable { k: table.k.clone(), q: table.q.iter().map(|q| q.columns(ncols, ng).into_owned()).collect() };
+        let weights = physics.as_ref().map(|p| p.weights.clone()).or_else(|| fit_opts.weights.clone());
+        let added = rfa::fit_added_columns(&fitted, &gust_table, weights.as_deref()).map_err(|err| {
+            PipelineError::Fit { file: mats.aero_file.clone(), what: format!("{} gust columns", mt.label), err }
+        })?;
+        gust_fit = Some(GustFit {
+            axes: mats.gusts.iter().map(|g| g.name().to_string()).collect(),
+            max_k_error: added.max_k_error,
+            k_error: table.k.iter().zip(&added.k_error).filter(|(_, e)| e.is_finite()).map(|(k, e)| (*k, *e)).collect(),
+        });
+        fitted = fitted.with_added_columns(&added);
+    }
+    let aero_fit = split_rfa(&fitted, n, &mats.gusts);
     Ok(Prepared {
+        gust_fit,
         scenario: opts.scenario,
         mode_idx: idx,
         structure: st,
@@ -493,10 +611,17 @@ pub fn omega_max(st: &Structure, table: &GafTable, b: f64, rho: f64, v_min: f64,
 
 /// Derivative-based rigid partitions at a flight condition, when the case has derivatives and
 /// the selection starts with the six unit rigid modes.
-fn rigid_aero_for(case: &Case, idx: &[usize], fc: &crate::model::FlightCondition) -> Option<derivatives::RigidAero> {
+fn rigid_aero_for(
+    case: &Case,
+    idx: &[usize],
+    fc: &crate::model::FlightCondition,
+    gusts: &[crate::model::GustAxis],
+) -> Option<derivatives::RigidAero> {
     let unit_rigid = case.has_unit_rigid_modes() && idx.len() >= 6 && idx[..6] == [0, 1, 2, 3, 4, 5];
     match (&case.derivatives, &case.mass, unit_rigid) {
-        (Some(d), Some(m), true) => Some(derivatives::rigid_aero(d, fc, &case.reference, m)),
+        (Some(d), Some(m), true) => {
+            Some(derivatives::rigid_aero(d, fc, &case.reference, m).with_gusts(d, fc, &case.reference, gusts))
+        }
         _ => None,
     }
 }
@@ -509,7 +634,7 @@ pub fn finish(
 ) -> Result<AssemblyResult, PipelineError> {
     let mut aero = prep.aero_fit.clone();
     let mut invariance = None;
-    if let Some(r) = rigid_aero_for(case, &prep.mode_idx, fc) {
+    if let Some(r) = rigid_aero_for(case, &prep.mode_idx, fc, &prep.aero_fit.gusts) {
         aero.substitute_rigid(&r);
         if prep.enforce_invariance {
             invariance =
@@ -527,6 +652,7 @@ pub fn finish(
         double_matching_max_correction: prep.double_matching_max_correction,
         invariance_max_correction: invariance,
         physics: prep.physics.clone(),
+        gust_fit: prep.gust_fit.clone(),
     })
 }
 

@@ -22,7 +22,7 @@
 use nalgebra::{DMatrix, Matrix3, SMatrix};
 
 use crate::axes::stability_from_body;
-use crate::model::{Derivatives, FlightCondition, MassProps, Reference};
+use crate::model::{Derivatives, FlightCondition, GustAxis, MassProps, Reference};
 
 /// Rigid-row partitions (6 rows: Tx, Ty, Tz, Rx, Ry, Rz) in RFA form.
 #[derive(Debug, Clone)]
@@ -180,4 +180,63 @@ pub fn rigid_aero(d: &Derivatives, fc: &FlightCondition, r: &Reference, m: &Mass
         }
     }
     RigidAero { a0, a1, a2, a0c, a1c, a2c: DMatrix::zeros(6, nc) }
+}
+
+impl RigidAero {
+    /// Appends the gust channels (after the controls): a gust of angle g acts on the rigid
+    /// body exactly as the measured derivatives say the same change of air-relative flow
+    /// angle does, α = g for `w_gust` and β = −g for `v_gust`, with α̇ = ġ (resp. β̇ = −ġ)
+    /// for the rate derivatives. A uniform steady gust is then an α (−β) perturbation to
+    /// round-off. The penetration of the gust along the aircraft is not in the derivatives; in
+    /// the unsteady scenarios the fitted lag terms of the gust columns carry it.
+    pub fn with_gusts(mut self, d: &Derivatives, fc: &FlightCondition, r: &Reference, axes: &[GustAxis]) -> Self {
+        if axes.is_empty() {
+            return self;
+        }
+        let (v, b, c) = (fc.v, r.b_semichord, r.c_ref);
+        let span = r.b_span.expect("validated: derivatives imply b_span");
+        let s_ref = r.s.expect("validated: derivatives imply S");
+        let (kc, kb, vb) = (c / (2.0 * v), span / (2.0 * v), v / b);
+        // Stability-axis coefficients per unit α and α̇̂ (rows X, Y, Z, L, M, N) ...
+        let alpha = [d.cl0 - d.cd_alpha, 0.0, -(d.cl_alpha + d.cd0), 0.0, d.cm_alpha, 0.0];
+        let alphadot = [0.0, 0.0, -d.cl_alphadot, 0.0, d.cm_alphadot, 0.0];
+        // ... and per unit β and β̇̂.
+        let beta = [0.0, d.cy_beta, 0.0, d.cl_beta, 0.0, d.cn_beta];
+        let betadot = [0.0, d.cy_betadot, 0.0, d.cl_betadot, 0.0, d.cn_betadot];
+        let dim = [s_ref, s_ref, s_ref, s_ref * span, s_ref * c, s_ref * span];
+        let bs = stability_from_body(fc.alpha0_rad).transpose();
+        let to_body = |cs: &[f64; 6]| -> [f64; 6] {
+            let mut out = [0.0; 6];
+            for blk in 0..2 {
+                for i in 0..3 {
+                    for j in 0..3 {
+                        out[3 * blk + i] += bs[(i, j)] * dim[3 * blk + j] * cs[3 * blk + j];
+                    }
+                }
+            }
+            out
+        };
+        let nc = self.a0c.ncols();
+        let ng = axes.len();
+        let grow = |m: &DMatrix<f64>| {
+            let mut g = DMatrix::zeros(6, nc + ng);
+            g.view_mut((0, 0), (6, nc)).copy_from(m);
+            g
+        };
+        let (mut a0c, mut a1c, a2c) = (grow(&self.a0c), grow(&self.a1c), grow(&self.a2c));
+        for (k, axis) in axes.iter().enumerate() {
+            let (f0, f1, sign, krate) = match axis {
+                GustAxis::Vertical => (to_body(&alpha), to_body(&alphadot), 1.0, kc),
+                GustAxis::Lateral => (to_body(&beta), to_body(&betadot), -1.0, kb),
+            };
+            for i in 0..6 {
+                a0c[(i, nc + k)] = sign * f0[i];
+                a1c[(i, nc + k)] = sign * vb * krate * f1[i];
+            }
+        }
+        self.a0c = a0c;
+        self.a1c = a1c;
+        self.a2c = a2c;
+        self
+    }
 }

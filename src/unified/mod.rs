@@ -72,13 +72,30 @@ pub struct Structure {
     pub m: DMatrix<f64>,
     pub c: DMatrix<f64>,
     pub k: DMatrix<f64>,
-    /// Inertial coupling to the control surfaces (n × n_c).
+    /// Inertial coupling to the input channels (n × n_ch): the control surfaces, then zero
+    /// columns for the gust axes (a gust moves no mass).
     pub m_c: DMatrix<f64>,
+    /// Sensor points: motion per modal coordinate over the same modes.
+    pub sensors: Vec<SensorShape>,
 }
 
-/// Aerodynamic matrices in RFA form, split into structural (ξ) and control (δ) columns.
+/// A sensor point's motion per modal coordinate: rows ux, uy, uz (m) and rx, ry, rz (rad), body
+/// axes, one column per mode (rigid columns: the exact rigid motion of the point about the c.g.).
+#[derive(Debug, Clone)]
+pub struct SensorShape {
+    pub name: String,
+    /// 6 × n.
+    pub phs: DMatrix<f64>,
+}
+
+/// Aerodynamic matrices in RFA form, split into structural (ξ) and input-channel columns: the
+/// control surfaces (δ), then the gust axes ([`gusts`](Self::gusts), gust angle g), which enter
+/// exactly as controls do (value, rate and acceleration columns; A2 of a gust column is 0, so its
+/// acceleration column is zero).
 #[derive(Debug, Clone)]
 pub struct AeroMatrices {
+    /// The gust axes of the last `gusts.len()` channel columns.
+    pub gusts: Vec<crate::model::GustAxis>,
     pub a0: DMatrix<f64>,
     pub a1: DMatrix<f64>,
     pub a2: DMatrix<f64>,
@@ -99,6 +116,7 @@ impl AeroMatrices {
     /// Quasi-steady aerodynamics (no lags) of the given size.
     pub fn zeros(n: usize, nc: usize) -> Self {
         AeroMatrices {
+            gusts: Vec::new(),
             a0: DMatrix::zeros(n, n),
             a1: DMatrix::zeros(n, n),
             a2: DMatrix::zeros(n, n),
@@ -284,7 +302,13 @@ pub fn rigid_structure(case: &Case) -> Option<Structure> {
     mm[(5, 5)] = m.izz;
     mm[(3, 5)] = -m.ixz;
     mm[(5, 3)] = -m.ixz;
-    Some(Structure { m: mm, c: DMatrix::zeros(6, 6), k: DMatrix::zeros(6, 6), m_c: DMatrix::zeros(6, nc) })
+    Some(Structure {
+        m: mm,
+        c: DMatrix::zeros(6, 6),
+        k: DMatrix::zeros(6, 6),
+        m_c: DMatrix::zeros(6, nc),
+        sensors: Vec::new(),
+    })
 }
 
 /// A model assembled for a scenario, in modal coordinates, with what analysis needs.
@@ -343,6 +367,18 @@ pub fn build_at(
         modal_state_space(s, aero, pt).ok_or_else(|| AssemblyError::SingularMass { case: case.name.clone() })?;
     let na = aero.n_lag();
     let nc = case.surfaces.len();
+    let ng = aero.gusts.len();
+    let nch = nc + ng;
+    if s.m_c.ncols() != nch || aero.a0c.ncols() != nch {
+        return Err(AssemblyError::Dimension {
+            case: case.name.clone(),
+            what: format!(
+                "{nc} surfaces and {ng} gust axes, but M_c has {} and A0c {} columns",
+                s.m_c.ncols(),
+                aero.a0c.ncols()
+            ),
+        });
+    }
     let ns = 2 * n + na;
     let mode_names: Vec<String> = mode_idx.iter().map(|&i| case.modes[i].name.clone()).collect();
     let mode_kinds: Vec<ModeKind> = mode_idx.iter().map(|&i| case.modes[i].kind).collect();
@@ -359,10 +395,14 @@ pub fn build_at(
     for l in 0..na {
         states.push(Signal::new(format!("lag:{l}"), "1"));
     }
-    let mut inputs = Vec::with_capacity(3 * nc);
+    let mut inputs = Vec::with_capacity(3 * nch);
+    let gust_names: Vec<String> = aero.gusts.iter().map(|g| g.name().to_string()).collect();
     for (suffix, unit) in [("delta", "rad"), ("deltadot", "rad/s"), ("deltaddot", "rad/s^2")] {
         for sname in &case.surfaces {
             inputs.push(Signal::new(format!("{suffix}:{sname}"), unit));
+        }
+        for gname in &gust_names {
+            inputs.push(Signal::new(format!("{suffix}:{gname}"), unit));
         }
     }
 
@@ -418,8 +458,17 @@ pub fn build_at(
         outputs.push(Signal::labelled(name, format!("{}/s", mode_unit(case, i)), &case.modes[i].name));
         c_rows.push(row);
     }
-    let c = DMatrix::from_fn(c_rows.len(), ns, |i, j| c_rows[i][j]);
-    let d = DMatrix::zeros(c_rows.len(), 3 * nc);
+    let mut c = DMatrix::from_fn(c_rows.len(), ns, |i, j| c_rows[i][j]);
+    let mut d = DMatrix::zeros(c_rows.len(), 3 * nch);
+    let n_sensor_outputs = if s.sensors.is_empty() {
+        0
+    } else {
+        let (cs, ds, names) = sensor_outputs(s, &mode_kinds, &a, &b, fc);
+        c = stack(&c, &cs);
+        d = stack(&d, &ds);
+        outputs.extend(names);
+        cs.nrows()
+    };
     let model = ContinuousModel {
         a,
         b,
@@ -429,6 +478,8 @@ pub fn build_at(
         inputs,
         outputs,
         surfaces: case.surfaces.clone(),
+        gusts: gust_names,
+        n_sensor_outputs,
         scenario: scenario.name().to_string(),
         trim: Trim {
             v_m_s: fc.v,
@@ -449,6 +500,71 @@ pub fn build_at(
         stability_states,
         generalized_mass,
     })
+}
+
+fn stack(top: &DMatrix<f64>, bottom: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut m = DMatrix::zeros(top.nrows() + bottom.nrows(), top.ncols());
+    m.view_mut((0, 0), top.shape()).copy_from(top);
+    m.view_mut((top.nrows(), 0), bottom.shape()).copy_from(bottom);
+    m
+}
+
+/// The sensor output rows (C, D and names) over the modal state x = [ξ, ξ̇, x_a] and the inputs:
+///
+/// * specific force f = PHS_t ξ̈ + φ_s × g0, with ξ̈ taken from the state equation (rows n..2n
+///   of A and B, hence D ≠ 0 wherever an input reaches ξ̈: the surfaces' δ̈ and the
+///   aerodynamic feedthrough of δ, δ̇ and the gust), φ_s = PHS_r ξ the rotation of the sensor's
+///   axes (rigid and elastic) and g0 = g (−sin θ0, 0, cos θ0) the trim gravity in body axes:
+///   an accelerometer reads R_sᵀ(a − g); linearised about its trim reading −g0 that is
+///   a + φ_s × g0. PHS_t's rigid columns carry the c.g. acceleration and ω̇ × r.
+/// * angular rate ω_s = PHS_r ξ̇ (rigid-body rates plus elastic rotation rates);
+/// * elastic displacement PHS_t,e ξ_e (elastic columns only).
+fn sensor_outputs(
+    s: &Structure,
+    kinds: &[ModeKind],
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    fc: &crate::model::FlightCondition,
+) -> (DMatrix<f64>, DMatrix<f64>, Vec<Signal>) {
+    let n = s.m.nrows();
+    let (ns, nu) = (a.ncols(), b.ncols());
+    let rows = 9 * s.sensors.len();
+    let mut c = DMatrix::zeros(rows, ns);
+    let mut d = DMatrix::zeros(rows, nu);
+    let mut names = Vec::with_capacity(rows);
+    let acc_a = a.rows(n, n);
+    let acc_b = b.rows(n, n);
+    let (st, ct) = fc.theta0_rad.sin_cos();
+    let g0 = nalgebra::Vector3::new(-fc.g * st, 0.0, fc.g * ct);
+    // φ × g0 = −[g0]× φ
+    let g0x = nalgebra::Matrix3::new(0.0, -g0[2], g0[1], g0[2], 0.0, -g0[0], -g0[1], g0[0], 0.0);
+    for (k, sen) in s.sensors.iter().enumerate() {
+        let r0 = 9 * k;
+        let pt = sen.phs.rows(0, 3);
+        let pr = sen.phs.rows(3, 3);
+        let fc_rows = pt * acc_a;
+        let fd_rows = pt * acc_b;
+        let grav = -(g0x * pr);
+        for i in 0..3 {
+            for j in 0..ns {
+                c[(r0 + i, j)] = fc_rows[(i, j)];
+            }
+            for j in 0..n {
+                c[(r0 + i, j)] += grav[(i, j)];
+                c[(r0 + 3 + i, n + j)] = pr[(i, j)];
+                if kinds[j] == ModeKind::Elastic {
+                    c[(r0 + 6 + i, j)] = pt[(i, j)];
+                }
+            }
+            for j in 0..nu {
+                d[(r0 + i, j)] = fd_rows[(i, j)];
+            }
+        }
+        for (q, unit, meaning) in aeroplant_proto::outputs::SENSOR {
+            names.push(Signal::labelled(aeroplant_proto::outputs::sensor(&sen.name, q), unit, meaning));
+        }
+    }
+    (c, d, names)
 }
 
 fn mode_unit(case: &Case, i: usize) -> &'static str {

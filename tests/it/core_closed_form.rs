@@ -135,6 +135,7 @@ fn random_case(seed: u64) -> Case {
         derivatives_only: true,
         structure: None,
         aero: None,
+        sensors: Vec::new(),
         content_hash: String::new(),
     }
 }

@@ -98,6 +98,7 @@ fn older_artifact_outputs_are_renamed_to_the_wire_names() {
         fit_max_error: None,
         fit_choices: None,
         gate: None,
+        gust_fit: None,
         generator: "test".into(),
     };
     let art = ModelArtifact::new(prov, syn.model.clone());

@@ -43,6 +43,7 @@ fn case(names: &[&str], b: f64) -> Case {
         derivatives_only: false,
         structure: None,
         aero: None,
+        sensors: Vec::new(),
         content_hash: String::new(),
     }
 }
@@ -65,7 +66,14 @@ fn matrices(
         })
         .collect();
     CaseMatrices {
-        structure: Structure { m: m.clone(), c: c.clone(), k: k.clone(), m_c: DMatrix::zeros(n, 0) },
+        structure: Structure {
+            m: m.clone(),
+            c: c.clone(),
+            k: k.clone(),
+            m_c: DMatrix::zeros(n, 0),
+            sensors: Vec::new(),
+        },
+        gusts: Vec::new(),
         aero: vec![MachTable { label: "aero".into(), mach: 0.1, table: GafTable::new(ks, q).unwrap() }],
         structure_file: PathBuf::new(),
         aero_file: PathBuf::new(),

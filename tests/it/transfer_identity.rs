@@ -1,7 +1,8 @@
 //! Transfer-function identity: for complex s, the state space's
-//! C (sI − A)⁻¹ (B_δ + s B_δ̇ + s² B_δ̈) on the ξ rows equals the solution of
-//! [M s² + C s + K − q Q_s(sb/V)] ξ = [q Q_c(sb/V) − M_c s²] δ with the same (fitted,
-//! derivative-substituted) Q. Every scenario of Table 1, both fits, on male-uav and bah_plane.
+//! C (sI − A)⁻¹ (B_v + s B_v̇ + s² B_v̈) on the ξ rows equals the solution of
+//! [M s² + C s + K − q Q_s(sb/V)] ξ = [q Q_v(sb/V) − M_v s²] v with the same (fitted,
+//! derivative-substituted) Q, over every input channel v: the control surfaces and the gust
+//! columns (M_v = 0 there). Every scenario of Table 1, both fits, on male-uav and bah_plane.
 //!
 //! Tolerance: both sides are one complex LU solve of an O(100) system; the state-space side has
 //! condition ≈ ‖sI − A‖‖(sI − A)⁻¹‖ ≲ 1e6 here (lag poles to 1e3 rad/s against rigid modes at
@@ -35,7 +36,11 @@ fn check_case(dir: &str, elastic: ElasticSelection, label: &str) -> f64 {
             let res = model_args::assemble_with(&l, &a, sc, elastic.clone()).unwrap().result;
             let m = &res.assembled.model;
             let n = res.mode_idx.len();
-            let nc = m.surfaces.len();
+            // Input channels: the surfaces, then the gust axes (the identity covers both).
+            let nc = m.n_channels();
+            if label.starts_with("male-uav") {
+                assert_eq!(m.gusts, ["w_gust", "v_gust"], "{label}: the bundled case has gust columns");
+            }
             let fc = &l.case.flight;
             let mut rng = SmallRng::seed_from_u64(42);
             for _ in 0..8 {

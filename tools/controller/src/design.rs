@@ -313,9 +313,27 @@ pub fn model_loop(label: &str, m: &ContinuousModel, g: &Gains) -> Result<LoopRoo
     Ok(LoopRoots::new(label, ev, N_KINEMATIC))
 }
 
+/// The combined system without its gust inputs and gust-angle states (the last states and
+/// inputs): the loop is closed on the surfaces; a gust is a disturbance, not part of the loop's
+/// roots (its integrator would only add zero roots).
+fn without_gusts(mut sys: aeroplant::plant::discrete::CombinedSystem) -> aeroplant::plant::discrete::CombinedSystem {
+    let ng = sys.gusts.len();
+    if ng == 0 {
+        return sys;
+    }
+    let (n, nc) = (sys.a.nrows() - ng, sys.surfaces.len());
+    sys.a = sys.a.view((0, 0), (n, n)).into_owned();
+    sys.b = sys.b.view((0, 0), (n, nc)).into_owned();
+    sys.c = sys.c.columns(0, n).into_owned();
+    sys.d = sys.d.columns(0, nc).into_owned();
+    sys.state_names.truncate(n);
+    sys.gusts.clear();
+    sys
+}
+
 /// Closed loop of a model with actuators (the plant's combined system, input δ_cmd).
 pub fn actuated_loop(label: &str, m: &ContinuousModel, act: &[ActuatorSpec], g: &Gains) -> Result<LoopRoots> {
-    let sys = combine(m, act).map_err(|e| anyhow!("{label}: {e}"))?;
+    let sys = without_gusts(combine(m, act).map_err(|e| anyhow!("{label}: {e}"))?);
     let f = feedback_over(&names(&sys.outputs), g, &sys.surfaces)?;
     let acl = close(&sys.a, &sys.b, &sys.c, &sys.d, &f)?;
     let ev = eigenvalues_balanced(&acl).map_err(|e| anyhow!("{label}: {e}"))?;
@@ -331,7 +349,7 @@ pub fn discrete_loop(
     g: &Gains,
     dt: f64,
 ) -> Result<DiscreteRoots> {
-    let sys = combine(m, act).map_err(|e| anyhow!("{label}: {e}"))?;
+    let sys = without_gusts(combine(m, act).map_err(|e| anyhow!("{label}: {e}"))?);
     let f = feedback_over(&names(&sys.outputs), g, &sys.surfaces)?;
     if (&f * &sys.d).amax() != 0.0 {
         bail!("{label}: feedthrough on the fed-back outputs (second-order actuators?) is not handled");

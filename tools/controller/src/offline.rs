@@ -56,6 +56,22 @@ pub struct OfflineRun {
 /// Runs `n_steps` lockstep steps of the closed loop from the plant's current state (reset it
 /// first for a run from trim).
 pub fn closed_loop(plant: &mut DiscretePlant, gains: &Gains, doublet: &Doublet, n_steps: u64) -> Result<OfflineRun> {
+    closed_loop_through(plant, gains, doublet, n_steps, None)
+}
+
+/// [`closed_loop`] flying through `gust` (the plant config's turbulence and gusts, see
+/// `PlantConfig::gust_input`), sampled as the daemon's runtime samples it, so a lockstep run
+/// against a daemon with the same config is bit-identical.
+pub fn closed_loop_through(
+    plant: &mut DiscretePlant,
+    gains: &Gains,
+    doublet: &Doublet,
+    n_steps: u64,
+    mut gust: Option<&mut aeroplant::plant::GustInput>,
+) -> Result<OfflineRun> {
+    if let Some(g) = gust.as_deref() {
+        plant.set_gust_angles(g.initial_angles());
+    }
     let names = wire_output_names(plant);
     let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
     let mut law = ControlLaw::new(gains.clone(), &name_refs, &surface_specs(plant))?;
@@ -76,7 +92,14 @@ pub fn closed_loop(plant: &mut DiscretePlant, gains: &Gains, doublet: &Doublet, 
         if let Err(e) = proc.offer_lockstep(&c, k, k * dt) {
             bail!("step {k}: the daemon would refuse this command ({e:?})");
         }
-        match plant.step(proc.held(), &mut y) {
+        let outcome = match gust.as_deref_mut() {
+            None => plant.step(proc.held(), &mut y),
+            Some(g) => {
+                let rates = g.rates((k + 1) as f64 * plant.dt_s());
+                plant.step_with_gust(proc.held(), rates, &mut y)
+            }
+        };
+        match outcome {
             StepOutcome::Ok => {}
             StepOutcome::Saturated => saturated_steps += 1,
             StepOutcome::Diverged => bail!("step {k}: the plant diverged"),

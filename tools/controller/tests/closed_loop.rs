@@ -9,7 +9,9 @@
 //!   offline trajectories **bit for bit**, for the rigid and for the aeroelastic model. No
 //!   tolerance is needed: both transports carry the f64 bytes unchanged, the plant step is the
 //!   same fixed-order arithmetic on the same matrices (same artifact file, same plant config),
-//!   and the law is a pure function of the received values and the integer step index.
+//!   and the law is a pure function of the received values and the integer step index;
+//! * the same through seeded moderate Dryden turbulence (`hil_turbulence.toml`): the closed
+//!   loop stays bounded and is bit for bit the same offline and over both transports.
 
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
@@ -58,10 +60,21 @@ fn steps(g: &Gains) -> u64 {
 }
 
 fn offline_run(model: &Path) -> offline::OfflineRun {
+    offline_run_with(model, &plant_config())
+}
+
+/// The HIL plant configuration flying through moderate Dryden turbulence (seeded).
+fn turbulence_config() -> PathBuf {
+    root().join("tools/controller/hil_turbulence.toml")
+}
+
+fn offline_run_with(model: &Path, config: &Path) -> offline::OfflineRun {
     let g = Gains::bundled();
-    let (mut plant, cfg) = offline::build_plant(model, &plant_config()).expect("plant");
+    let (mut plant, cfg) = offline::build_plant(model, config).expect("plant");
     assert_eq!(cfg.rate_hz, g.scenario.rate_hz, "gains designed for the plant rate");
-    offline::closed_loop(&mut plant, &g, &g.scenario.doublet, steps(&g)).expect("offline closed loop")
+    let mut gust = cfg.gust_input(&plant).expect("gust input");
+    offline::closed_loop_through(&mut plant, &g, &g.scenario.doublet, steps(&g), gust.as_mut())
+        .expect("offline closed loop")
 }
 
 #[test]
@@ -154,7 +167,7 @@ fn offline_closed_loop_bounded_and_tracking() {
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
 /// A fresh lockstep daemon on `model` with both transports, on a free port / unique prefix.
-fn daemon(model: &Path, tag: &str) -> (Daemon, String, String, String) {
+fn daemon(model: &Path, tag: &str, config: &Path) -> (Daemon, String, String, String) {
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let pid = std::process::id();
     let plant_id = format!("hil-{tag}-{pid}-{n}");
@@ -162,7 +175,7 @@ fn daemon(model: &Path, tag: &str) -> (Daemon, String, String, String) {
     let port = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let args = RunArgs {
-        config: Some(plant_config()),
+        config: Some(config.to_path_buf()),
         model: Some(model.to_path_buf()),
         mode: Some("lockstep".into()),
         plant_id: Some(plant_id.clone()),
@@ -180,9 +193,9 @@ fn flight_options() -> FlightOptions {
     FlightOptions { lockstep: Some(true), timeout: Duration::from_secs(10), ..FlightOptions::default() }
 }
 
-fn over_zenoh(model: &Path, tag: &str) -> Trajectory {
+fn over_zenoh(model: &Path, tag: &str, config: &Path) -> Trajectory {
     let g = Gains::bundled();
-    let (d, id, endpoint, _) = daemon(model, tag);
+    let (d, id, endpoint, _) = daemon(model, tag, config);
     let t = ZenohTransport::open(&id, &ZenohOptions::client(&endpoint)).expect("zenoh client");
     let f = fly(t, g.clone(), g.scenario.doublet, g.scenario.duration_s, &flight_options()).expect("fly over zenoh");
     assert!(f.lockstep);
@@ -190,9 +203,9 @@ fn over_zenoh(model: &Path, tag: &str) -> Trajectory {
     f.traj
 }
 
-fn over_iceoryx2(model: &Path, tag: &str) -> Trajectory {
+fn over_iceoryx2(model: &Path, tag: &str, config: &Path) -> Trajectory {
     let g = Gains::bundled();
-    let (d, id, _, prefix) = daemon(model, tag);
+    let (d, id, _, prefix) = daemon(model, tag, config);
     let o = Iox2Options { prefix: Some(prefix), ..Iox2Options::default() };
     let t = Iox2Transport::open(&id, &o).expect("iceoryx2 client");
     let f = fly(t, g.clone(), g.scenario.doublet, g.scenario.duration_s, &flight_options()).expect("fly over iceoryx2");
@@ -213,16 +226,33 @@ fn assert_identical(what: &str, a: &Trajectory, b: &Trajectory) {
 fn lockstep_transports_match_offline_rigid() {
     let (fd, _) = artifacts();
     let off = offline_run(fd).traj;
-    assert_identical("rigid, zenoh vs offline", &over_zenoh(fd, "fdz"), &off);
-    assert_identical("rigid, iceoryx2 vs offline", &over_iceoryx2(fd, "fdi"), &off);
+    assert_identical("rigid, zenoh vs offline", &over_zenoh(fd, "fdz", &plant_config()), &off);
+    assert_identical("rigid, iceoryx2 vs offline", &over_iceoryx2(fd, "fdi", &plant_config()), &off);
 }
 
 #[test]
 fn lockstep_transports_match_offline_aeroelastic() {
     let (_, ae6) = artifacts();
     let off = offline_run(ae6).traj;
-    assert_identical("aeroelastic, zenoh vs offline", &over_zenoh(ae6, "aez"), &off);
-    assert_identical("aeroelastic, iceoryx2 vs offline", &over_iceoryx2(ae6, "aei"), &off);
+    assert_identical("aeroelastic, zenoh vs offline", &over_zenoh(ae6, "aez", &plant_config()), &off);
+    assert_identical("aeroelastic, iceoryx2 vs offline", &over_iceoryx2(ae6, "aei", &plant_config()), &off);
+}
+
+/// The closed loop through moderate Dryden turbulence (seeded, in the plant config): bounded,
+/// visibly disturbed, and bit for bit the same offline and in lockstep over both transports.
+#[test]
+fn closed_loop_through_turbulence_matches_offline_over_both_transports() {
+    let (_, ae6) = artifacts();
+    let cfg = turbulence_config();
+    let off = offline_run_with(ae6, &cfg).traj;
+    let calm = offline_run(ae6).traj;
+    let a = Gains::bundled().scenario.doublet.amplitude_rad;
+    let beta = max_abs(&off, "beta", 0.0);
+    assert!(beta > 1e-4, "the lateral turbulence reaches the loop (|β| up to {beta})");
+    assert!(max_abs(&off, "theta", 0.0) < 3.0 * a, "θ stays bounded");
+    assert!(off.bitwise_mismatches(&calm) > 0);
+    assert_identical("turbulence, zenoh vs offline", &over_zenoh(ae6, "tbz", &cfg), &off);
+    assert_identical("turbulence, iceoryx2 vs offline", &over_iceoryx2(ae6, "tbi", &cfg), &off);
 }
 
 #[test]
