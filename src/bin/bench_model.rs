@@ -156,22 +156,24 @@ fn step_cost(case_dir: &Path) {
                 g.reset();
             }
             for k in 0..steps {
-                match g.as_deref_mut() {
+                let outcome = match g.as_deref_mut() {
                     None => p.step(&u, &mut y),
                     Some(g) => {
                         let r = g.rates((k + 1) as f64 * dt);
                         p.step_with_gust(&u, r, &mut y)
                     }
                 };
+                assert!(
+                    matches!(outcome, aeroplant::plant::StepOutcome::Ok | aeroplant::plant::StepOutcome::Saturated),
+                    "step {k}: {outcome:?}"
+                );
             }
             y[0]
         })
         .0 / steps as f64
     };
     let mut p0 = mk(&plain);
-    let t0 = run(&mut p0, None);
     let mut p1 = mk(&full);
-    let t1 = run(&mut p1, None);
     let v = full.trim.v_m_s;
     let tspec = aeroplant::disturbance::parse_turbulence_spec("dryden:level=moderate,alt=300,seed=1", v).expect("spec");
     let d = aeroplant::disturbance::Disturbances::new(
@@ -180,7 +182,14 @@ fn step_cost(case_dir: &Path) {
     )
     .expect("disturbances");
     let mut g = GustInput::new(d, p1.gusts(), dt).expect("gust input");
-    let t2 = run(&mut p1, Some(&mut g));
+    // Interleaved rounds, minimum per variant: the figures of one variant are not taken at a
+    // different moment of the shared machine than the others'.
+    let (mut t0, mut t1, mut t2) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for _ in 0..4 {
+        t0 = t0.min(run(&mut p0, None));
+        t1 = t1.min(run(&mut p1, None));
+        t2 = t2.min(run(&mut p1, Some(&mut g)));
+    }
     let row = |what: &str, p: &DiscretePlant, t: f64| {
         println!(
             "| plant step, aeroelastic 6 modes, {what} | {} states, {} outputs | {:.2} µs | {:.2}x the plain step |",

@@ -96,11 +96,16 @@ pub struct ZenohStates {
     tx: Producer<OutgoingState>,
     io: Thread,
     wire: Arc<Wire>,
+    /// A zenoh subscriber matches the state key (see `start`).
+    matching: Arc<AtomicBool>,
 }
 
 impl StateSink for ZenohStates {
     fn publish(&mut self, s: &OutgoingState) {
         self.wire.note_published(s);
+        if !self.matching.load(Ordering::Acquire) {
+            return;
+        }
         if self.tx.push(*s).is_err() {
             self.wire.counters.states_dropped.fetch_add(1, Ordering::Relaxed);
         }
@@ -150,6 +155,21 @@ pub fn start(
         .express(true)
         .wait()
         .map_err(zerr)?;
+    // Whether any subscriber matches the state key: without one the real-time side neither
+    // queues the state nor wakes the I/O thread (on a small machine that wake competes with the
+    // co-located iceoryx2 controller for a core). Set by zenoh's matching listener, initialised
+    // from the current status after the listener exists (so no change is missed).
+    let matching = Arc::new(AtomicBool::new(false));
+    let m2 = matching.clone();
+    state_pub
+        .matching_listener()
+        .callback(move |st| m2.store(st.matching(), Ordering::Release))
+        .background()
+        .wait()
+        .map_err(zerr)?;
+    if state_pub.matching_status().wait().map_err(zerr)?.matching() {
+        matching.store(true, Ordering::Release);
+    }
     let status_pub = session
         .declare_publisher(keys.status.clone())
         .encoding(Encoding::APPLICATION_JSON)
@@ -227,7 +247,7 @@ pub fn start(
         .spawn(move || io_loop(rx, state_pub, status_pub, iw, st, status_period))
         .map_err(|e| TransportError::Setup(format!("zenoh I/O thread: {e}")))?;
     let io_thread = io.thread().clone();
-    let states = ZenohStates { tx, io: io_thread.clone(), wire };
+    let states = ZenohStates { tx, io: io_thread.clone(), wire, matching };
     let handle = ZenohHandle {
         stop,
         io: Some(io),
