@@ -6,7 +6,8 @@
 //! → analysis ([`analysis`], [`closed_form`]) or the discretised plant ([`plant`]) driven by the
 //! clock-owning [`runtime`], configured from `plant.toml` ([`config`]) and served by the daemon
 //! ([`daemon`], [`transport`]; feature `transports`). [`disturbance`] generates gusts and
-//! turbulence (1 − cos, Dryden, von Kármán) at the plant step.
+//! turbulence (1 − cos, Dryden, von Kármán) at the plant step. [`fmu`] describes the plant as an
+//! FMI 2.0 co-simulation unit (`aeroplant fmu`; the binary is `tools/fmu`).
 
 pub mod analysis;
 pub mod artifact;
@@ -19,6 +20,7 @@ pub mod conventions;
 #[cfg(feature = "transports")]
 pub mod daemon;
 pub mod disturbance;
+pub mod fmu;
 pub mod io;
 pub mod model;
 pub mod plant;

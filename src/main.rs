@@ -7,7 +7,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 use aeroplant::cli::model_args::ModelArgs;
-use aeroplant::cli::{analyze, export, fit, simulate, study};
+use aeroplant::cli::{analyze, export, fit, fmu, simulate, study};
 
 #[derive(Parser)]
 #[command(name = "aeroplant", version, about = "Unified aeroelastic / flight-dynamic plant toolkit")]
@@ -72,6 +72,25 @@ enum Command {
         #[arg(long)]
         allow_unstable: bool,
         /// Recording: `.csv` or `.mcap`.
+        #[arg(short = 'o', long)]
+        output: PathBuf,
+    },
+    /// Export the plant as an FMI 2.0 Co-Simulation FMU (Linux x86-64) for Simulink, OpenModelica, Dymola, FMPy.
+    Fmu {
+        model_file: PathBuf,
+        /// Plant config (actuators, limits, rate), as for simulate; default: built-in defaults at 1 kHz.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Plant step rate [Hz] (the FMU's dt_s = 1/rate); communication steps must be whole multiples.
+        #[arg(long)]
+        rate: Option<f64>,
+        /// As for simulate.
+        #[arg(long)]
+        allow_unstable: bool,
+        /// FMI version (only 2).
+        #[arg(long, default_value_t = 2)]
+        fmi: u32,
+        /// The .fmu to write.
         #[arg(short = 'o', long)]
         output: PathBuf,
     },
@@ -167,6 +186,19 @@ fn run(cli: Cli) -> Result<()> {
         Command::Simulate { model_file, input, doublet, duration, config, rate, allow_unstable, output } => {
             let opts = simulate::SimOptions { config: config.as_deref(), rate_hz: rate, allow_unstable };
             emit(&simulate::run_simulate(&model_file, &opts, input.as_deref(), &doublet, duration, &output)?)?;
+        }
+        Command::Fmu { model_file, config, rate, allow_unstable, fmi, output } => {
+            let opts = simulate::SimOptions { config: config.as_deref(), rate_hz: rate, allow_unstable };
+            let s = fmu::export_fmu(&model_file, &opts, fmi, &output)?;
+            emit(&format!(
+                "wrote {} ({} bytes, FMI 2.0 co-simulation, {} inputs, {} outputs, dt {} s, guid {})\n",
+                output.display(),
+                s.bytes,
+                s.n_inputs,
+                s.n_outputs,
+                s.dt_s,
+                s.guid
+            ))?;
         }
         Command::Plot { recording, signals, output } => emit(&simulate::run_plot(&recording, &signals, &output)?)?,
         Command::Export { model_file, format, output } => {

@@ -5,6 +5,7 @@ pub mod analyze;
 pub mod export;
 pub mod fit;
 pub mod flutter;
+pub mod fmu;
 pub mod model_args;
 pub mod simulate;
 pub mod study;

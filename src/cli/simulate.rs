@@ -45,6 +45,32 @@ pub struct SimOptions<'a> {
     pub allow_unstable: bool,
 }
 
+/// Reads the artifact, the plant config (or the built-in defaults at 1 kHz) with `--rate` and
+/// `--allow-unstable` applied, and builds the plant; prints the open-loop instability warning.
+/// `aeroplant simulate` and `aeroplant fmu` build their plants here, so both run the same one.
+pub fn build_plant(
+    model: &Path,
+    opts: &SimOptions<'_>,
+) -> Result<(ModelArtifact, crate::config::PlantConfig, crate::plant::DiscretePlant)> {
+    let art = ModelArtifact::read(model)?;
+    let mut cfg = match opts.config {
+        Some(p) => load_config(p)?,
+        None => parse_config("rate_hz = 1000.0\n", "<defaults>", Path::new("."))?,
+    };
+    if let Some(r) = opts.rate_hz {
+        if !(r.is_finite() && r > 0.0) {
+            bail!("--rate: must be > 0, got {r}");
+        }
+        cfg.rate_hz = r;
+    }
+    cfg.allow_unstable |= opts.allow_unstable;
+    let plant = cfg.build_plant(&art.model).map_err(|e| anyhow!("{}", e.naming(&model.display().to_string())))?;
+    if let Some(w) = crate::plant::stability::warning_line(plant.unstable_modes()) {
+        eprintln!("{w}");
+    }
+    Ok((art, cfg, plant))
+}
+
 /// Offline simulation to a CSV (`.csv`) or MCAP (`.mcap`) recording.
 pub fn run_simulate(
     model: &Path,
@@ -54,26 +80,10 @@ pub fn run_simulate(
     duration_s: f64,
     output: &Path,
 ) -> Result<String> {
-    let (config, rate_hz) = (opts.config, opts.rate_hz);
     if !(duration_s.is_finite() && duration_s > 0.0) {
         bail!("--duration: must be a positive number of seconds, got {duration_s}");
     }
-    let art = ModelArtifact::read(model)?;
-    let mut cfg = match config {
-        Some(p) => load_config(p)?,
-        None => parse_config("rate_hz = 1000.0\n", "<defaults>", Path::new("."))?,
-    };
-    if let Some(r) = rate_hz {
-        if !(r.is_finite() && r > 0.0) {
-            bail!("--rate: must be > 0, got {r}");
-        }
-        cfg.rate_hz = r;
-    }
-    cfg.allow_unstable |= opts.allow_unstable;
-    let mut plant = cfg.build_plant(&art.model).map_err(|e| anyhow!("{}", e.naming(&model.display().to_string())))?;
-    if let Some(w) = crate::plant::stability::warning_line(plant.unstable_modes()) {
-        eprintln!("{w}");
-    }
+    let (_art, cfg, mut plant) = build_plant(model, opts)?;
     let n_steps = (duration_s * cfg.rate_hz).round() as u64;
     let table;
     let dins;

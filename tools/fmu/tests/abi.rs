@@ -1,0 +1,350 @@
+//! The FMI 2.0 ABI of this crate called directly, as an importer calls it, on a small model with
+//! a direct feedthrough (a second-order actuator's δ̈ into an output): no allocation in
+//! fmi2SetReal / fmi2DoStep / fmi2GetReal (a counting global allocator, so this is a test binary
+//! of its own), the feedthrough declared in modelDescription.xml and served between steps, the
+//! fixed parameters applied at fmi2ExitInitializationMode, and what is refused.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::ffi::{CStr, CString};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use aeroplant::artifact::{ModelArtifact, Provenance};
+use aeroplant::fmu::{
+    model_description, variables, ActuatorSetup, DynamicsSetup, FmuSetup, VarKind, MODEL_FILE, SETUP_FILE, SETUP_FORMAT,
+};
+use aeroplant::plant::synthetic::model_from_matrices;
+use aeroplant_fmu::*;
+use nalgebra::DMatrix;
+
+struct Counting;
+
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+thread_local! {
+    static TRACK: Cell<bool> = const { Cell::new(false) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        if TRACK.with(|t| t.get()) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        if TRACK.with(|t| t.get()) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn count<R>(f: impl FnOnce() -> R) -> (u64, R) {
+    let before = ALLOCS.load(Ordering::SeqCst);
+    TRACK.with(|t| t.set(true));
+    let r = f();
+    TRACK.with(|t| t.set(false));
+    (ALLOCS.load(Ordering::SeqCst) - before, r)
+}
+
+/// Two states, one surface; output y1 sees the actuator's δ̈ directly (D ≠ 0 once combined with
+/// a second-order actuator, whose δ̈ has a feedthrough from the command).
+fn artifact() -> ModelArtifact {
+    let a = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, -2.0]);
+    let b = DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.5]);
+    let c = DMatrix::identity(2, 2);
+    let d = DMatrix::from_row_slice(2, 3, &[0.0, 0.0, 0.0, 0.0, 0.0, 0.1]);
+    let model = model_from_matrices(a, b, c, d);
+    let provenance = Provenance {
+        case: "abi-test".into(),
+        case_dir: ".".into(),
+        case_hash: "0".into(),
+        scenario: "test".into(),
+        modes: vec![],
+        n_lag_states: 0,
+        fit_method: None,
+        lag_roots: vec![],
+        fit_max_error: None,
+        fit_choices: None,
+        gate: None,
+        generator: "abi test".into(),
+    };
+    ModelArtifact::new(provenance, model)
+}
+
+struct Fmu {
+    dir: PathBuf,
+    setup: FmuSetup,
+    xml: String,
+}
+
+fn fmu(tag: &str) -> Fmu {
+    let art = artifact();
+    let setup = FmuSetup {
+        format: SETUP_FORMAT.into(),
+        model_hash: art.model_hash(),
+        dt_s: 1e-3,
+        allow_unstable: false,
+        max_state_norm: 1e8,
+        actuators: vec![ActuatorSetup {
+            surface: "s0".into(),
+            dynamics: DynamicsSetup::Second { bandwidth_rad_s: 30.0, zeta: 0.7 },
+            min_rad: -0.3,
+            max_rad: 0.3,
+            rate_rad_s: 2.0,
+            trim_rad: 0.01,
+        }],
+    };
+    let plant = setup.build_plant(&art.model).unwrap();
+    let xml = model_description(&art, &plant, &setup);
+    let dir = std::env::temp_dir().join(format!("aeroplant-fmu-abi-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    art.write(&dir.join(MODEL_FILE)).unwrap();
+    std::fs::write(dir.join(SETUP_FILE), setup.to_json()).unwrap();
+    Fmu { dir, setup, xml }
+}
+
+impl Fmu {
+    fn instantiate(&self, guid: &str, kind: i32) -> Fmi2Component {
+        let cb = Fmi2CallbackFunctions {
+            logger: None,
+            allocate_memory: None,
+            free_memory: None,
+            step_finished: None,
+            component_environment: std::ptr::null_mut(),
+        };
+        let name = CString::new("abi").unwrap();
+        let guid = CString::new(guid).unwrap();
+        let res = CString::new(format!("file://{}", self.dir.display())).unwrap();
+        unsafe { fmi2Instantiate(name.as_ptr(), kind, guid.as_ptr(), res.as_ptr(), &cb, 0, 0) }
+    }
+
+    /// Instantiated and initialised, in step mode.
+    fn ready(&self) -> Fmi2Component {
+        let c = self.instantiate(&self.setup.guid(), 1);
+        assert!(!c.is_null());
+        unsafe {
+            assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), FMI2_OK);
+            assert_eq!(fmi2EnterInitializationMode(c), FMI2_OK);
+            assert_eq!(fmi2ExitInitializationMode(c), FMI2_OK);
+        }
+        c
+    }
+}
+
+impl Drop for Fmu {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn get(c: Fmi2Component, vr: u32) -> f64 {
+    let mut v = [f64::NAN];
+    assert_eq!(unsafe { fmi2GetReal(c, &vr, 1, v.as_mut_ptr()) }, FMI2_OK);
+    v[0]
+}
+
+fn set(c: Fmi2Component, vr: u32, v: f64) -> Fmi2Status {
+    unsafe { fmi2SetReal(c, &vr, 1, &v) }
+}
+
+// Value references of the test model (inputs, then outputs, then parameters; see aeroplant::fmu).
+const U: u32 = 0;
+const Y0: u32 = 1;
+const Y1: u32 = 2;
+const DELTA: u32 = 3;
+const DT: u32 = 4;
+const BANDWIDTH: u32 = 5;
+const ZETA: u32 = 6;
+
+#[test]
+fn the_value_references_are_the_table() {
+    let f = fmu("table");
+    let art = artifact();
+    let plant = f.setup.build_plant(&art.model).unwrap();
+    let v = variables(&plant, &f.setup);
+    let names: Vec<&str> = v.iter().map(|x| x.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "delta_cmd_s0",
+            "y0",
+            "y1",
+            "delta_s0",
+            "dt_s",
+            "actuator_s0_bandwidth_rad_s",
+            "actuator_s0_zeta",
+            "actuator_s0_min_rad",
+            "actuator_s0_max_rad",
+            "actuator_s0_rate_rad_s",
+            "actuator_s0_trim_rad"
+        ]
+    );
+    assert_eq!(v[U as usize].kind, VarKind::Input(0));
+    assert_eq!(v[Y1 as usize].kind, VarKind::Output(1));
+    assert_eq!(v[DT as usize].start, Some(1e-3));
+    assert_eq!(v[U as usize].start, Some(0.01), "inputs start at the trim command");
+}
+
+#[test]
+fn feedthrough_is_declared_and_served_between_steps() {
+    let f = fmu("feed");
+    // y1 (index 3) depends on the input (index 1); y0 and delta_s0 do not. At initialisation y1
+    // also depends on the actuator's ωn and ζ (indices 6, 7).
+    assert!(
+        f.xml.contains(
+            r#"<Outputs>
+      <Unknown index="2" dependencies=""/>
+      <Unknown index="3" dependencies="1"/>
+      <Unknown index="4" dependencies=""/>
+    </Outputs>"#
+        ),
+        "{}",
+        f.xml
+    );
+    assert!(f.xml.contains(r#"<Unknown index="3" dependencies="1 6 7"/>"#), "{}", f.xml);
+    let c = f.ready();
+    for _ in 0..10 {
+        assert_eq!(unsafe { fmi2DoStep(c, get_time(c), 1e-3, 1) }, FMI2_OK);
+    }
+    let (y0, y1) = (get(c, Y0), get(c, Y1));
+    assert_eq!(y1, 0.0, "at trim");
+    assert_eq!(set(c, U, 0.11), FMI2_OK);
+    // D = 0.1 · ωn² on y1, from the input only: y1 moves at once, y0 does not.
+    let d = 0.1 * 30.0 * 30.0;
+    assert!((get(c, Y1) - (y1 + d * 0.1)).abs() < 1e-12, "{}", get(c, Y1));
+    assert_eq!(get(c, Y0), y0);
+    unsafe {
+        fmi2Terminate(c);
+        fmi2FreeInstance(c);
+    }
+    // In initialization mode the outputs follow the parameters set so far: ωn = 40 rad/s.
+    let c = f.instantiate(&f.setup.guid(), 1);
+    unsafe {
+        assert_eq!(fmi2EnterInitializationMode(c), FMI2_OK);
+        assert_eq!(set(c, BANDWIDTH, 40.0), FMI2_OK);
+        assert_eq!(set(c, U, 0.11), FMI2_OK);
+        assert!((get(c, Y1) - 0.1 * 40.0 * 40.0 * 0.1).abs() < 1e-12, "{}", get(c, Y1));
+        assert_eq!(fmi2ExitInitializationMode(c), FMI2_OK);
+        fmi2FreeInstance(c);
+    }
+}
+
+fn get_time(c: Fmi2Component) -> f64 {
+    let mut t = f64::NAN;
+    assert_eq!(unsafe { fmi2GetRealStatus(c, FMI2_LAST_SUCCESSFUL_TIME, &mut t) }, FMI2_OK);
+    t
+}
+
+#[test]
+fn set_do_step_get_allocate_nothing() {
+    let f = fmu("alloc");
+    let c = f.ready();
+    let out_vr = [Y0, Y1, DELTA];
+    let mut y = [0.0; 3];
+    let mut t = 0.0;
+    // Warm up, then count over many communication steps of 1 and 5 plant steps.
+    for k in 0..10 {
+        set(c, U, 0.01 + 0.001 * k as f64);
+        assert_eq!(unsafe { fmi2DoStep(c, t, 1e-3, 1) }, FMI2_OK);
+        t += 1e-3;
+    }
+    let (n, ok) = count(|| {
+        let mut ok = true;
+        for k in 0..2000 {
+            let u = 0.01 + 0.05 * ((k as f64) * 0.01).sin();
+            ok &= set(c, U, u) == FMI2_OK;
+            let h = if k % 2 == 0 { 1e-3 } else { 5e-3 };
+            ok &= unsafe { fmi2DoStep(c, t, h, 1) } == FMI2_OK;
+            t += h;
+            ok &= unsafe { fmi2GetReal(c, out_vr.as_ptr(), 3, y.as_mut_ptr()) } == FMI2_OK;
+        }
+        ok
+    });
+    assert!(ok);
+    assert_eq!(n, 0, "allocations in set/doStep/get");
+    assert!(y[2] != 0.01, "the actuator moved");
+    unsafe {
+        fmi2Terminate(c);
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn fixed_parameters_apply_at_exit_initialization() {
+    let f = fmu("params");
+    let c = f.instantiate(&f.setup.guid(), 1);
+    assert!(!c.is_null());
+    unsafe {
+        assert_eq!(fmi2EnterInitializationMode(c), FMI2_OK);
+        assert_eq!(set(c, DT, 2e-3), FMI2_OK);
+        assert_eq!(fmi2ExitInitializationMode(c), FMI2_OK);
+        assert_eq!(get(c, DT), 2e-3);
+        assert_eq!(fmi2DoStep(c, 0.0, 1e-3, 1), FMI2_ERROR, "1 ms is not a multiple of the new 2 ms");
+        assert_eq!(set(c, U, 0.2), FMI2_OK);
+        assert_eq!(fmi2DoStep(c, 0.0, 4e-3, 1), FMI2_OK);
+        assert_eq!(set(c, DT, 1e-3), FMI2_ERROR, "fixed: not in step mode");
+    }
+    // The same as a plant built with dt = 2 ms, stepped twice.
+    let mut s2 = f.setup.clone();
+    s2.dt_s = 2e-3;
+    let mut p = s2.build_plant(&artifact().model).unwrap();
+    let mut y = vec![0.0; p.n_outputs()];
+    p.step(&[0.2], &mut y);
+    p.step(&[0.2], &mut y);
+    assert_eq!([get(c, Y0), get(c, Y1), get(c, DELTA)], [y[0], y[1], y[2]]);
+    // fmi2Reset returns to the exported parameters.
+    unsafe {
+        assert_eq!(fmi2Reset(c), FMI2_OK);
+        assert_eq!(get(c, DT), 1e-3);
+        assert_eq!(get(c, U), 0.01);
+        // An invalid parameter is refused when the plant is rebuilt.
+        assert_eq!(fmi2EnterInitializationMode(c), FMI2_OK);
+        assert_eq!(set(c, ZETA, -1.0), FMI2_OK);
+        assert_eq!(fmi2ExitInitializationMode(c), FMI2_ERROR);
+        assert_eq!(fmi2DoStep(c, 0.0, 1e-3, 1), FMI2_ERROR);
+        assert_eq!(fmi2Reset(c), FMI2_OK);
+        fmi2FreeInstance(c);
+    }
+}
+
+#[test]
+fn refused_calls() {
+    let f = fmu("refused");
+    assert!(f.instantiate("{00000000-0000-0000-0000-000000000000}", 1).is_null(), "wrong GUID");
+    assert!(f.instantiate(&f.setup.guid(), 0).is_null(), "model exchange");
+    let null = std::ptr::null_mut();
+    unsafe {
+        assert_eq!(fmi2DoStep(null, 0.0, 1e-3, 1), FMI2_ERROR);
+        assert_eq!(fmi2SetReal(null, &U, 1, &0.0), FMI2_ERROR);
+        fmi2FreeInstance(null);
+        assert_eq!(CStr::from_ptr(fmi2GetVersion()).to_str(), Ok("2.0"));
+        assert_eq!(CStr::from_ptr(fmi2GetTypesPlatform()).to_str(), Ok("default"));
+    }
+    let c = f.instantiate(&f.setup.guid(), 1);
+    unsafe {
+        assert_eq!(fmi2DoStep(c, 0.0, 1e-3, 1), FMI2_ERROR, "before initialisation");
+        assert_eq!(fmi2EnterInitializationMode(c), FMI2_OK);
+        assert_eq!(fmi2ExitInitializationMode(c), FMI2_OK);
+        assert_eq!(set(c, U, f64::NAN), FMI2_ERROR);
+        assert_eq!(set(c, U, 0.5), FMI2_ERROR, "outside the limits");
+        assert_eq!(get(c, U), 0.01, "the last value is held");
+        assert_eq!(set(c, Y0, 1.0), FMI2_ERROR, "an output");
+        assert_eq!(set(c, 99, 1.0), FMI2_ERROR, "no such variable");
+        assert_eq!(fmi2DoStep(c, 0.0, 0.0, 1), FMI2_ERROR);
+        assert_eq!(fmi2DoStep(c, 0.0, -1e-3, 1), FMI2_ERROR);
+        assert_eq!(fmi2DoStep(c, 0.0, 2.5e-3, 1), FMI2_ERROR);
+        assert_eq!(fmi2DoStep(c, 1.0, 1e-3, 1), FMI2_ERROR, "not the FMU's time");
+        assert_eq!(fmi2DoStep(c, 0.0, 3e-3 * (1.0 + 1e-12), 1), FMI2_OK, "within the tolerance");
+        assert_eq!(fmi2GetFMUstate(c, &mut std::ptr::null_mut()), FMI2_ERROR);
+        fmi2Terminate(c);
+        fmi2FreeInstance(c);
+    }
+}
