@@ -18,6 +18,7 @@ mod export_npz;
 mod exposure;
 mod fit_default;
 mod flutter;
+mod fmu;
 mod harness;
 mod op4;
 mod plant_discrete;
