@@ -75,6 +75,11 @@ fn check(args: &[&str]) -> Value {
 
 /// Assembles the bundled male-uav case and exports it; returns (artifact, fmu).
 fn export(dir: &Path, name: &str, assemble: &[&str]) -> (PathBuf, PathBuf) {
+    export_with(dir, name, assemble, &[])
+}
+
+/// [`export`] with extra `aeroplant fmu` options (`--config`, `--rate`).
+fn export_with(dir: &Path, name: &str, assemble: &[&str], fmu_args: &[&str]) -> (PathBuf, PathBuf) {
     fmu_library();
     let model = dir.join(format!("{name}.json"));
     let fmu = dir.join(format!("{name}.fmu"));
@@ -83,7 +88,9 @@ fn export(dir: &Path, name: &str, assemble: &[&str]) -> (PathBuf, PathBuf) {
     args.extend(assemble);
     args.extend(["-o", model.to_str().unwrap()]);
     run_ok(&args);
-    let msg = run_ok(&["fmu", model.to_str().unwrap(), "-o", fmu.to_str().unwrap()]);
+    let mut args = vec!["fmu", model.to_str().unwrap(), "-o", fmu.to_str().unwrap()];
+    args.extend(fmu_args);
+    let msg = run_ok(&args);
     assert!(msg.starts_with(&format!("wrote {}", fmu.display())), "{msg}");
     let size = std::fs::metadata(&fmu).unwrap().len();
     eprintln!("{name}: {msg}{name}: FMU size {size} bytes");
@@ -93,14 +100,26 @@ fn export(dir: &Path, name: &str, assemble: &[&str]) -> (PathBuf, PathBuf) {
 /// validate_fmu has no problems; a doublet on both ruddervators through fmpy.simulate_fmu equals
 /// `aeroplant simulate` of the same doublet on every output and every step.
 fn validate_and_compare(name: &str, assemble: &[&str]) {
+    validate_and_compare_with(name, assemble, None, 3000);
+}
+
+/// As [`validate_and_compare`], with a plant config given to both `aeroplant fmu` and
+/// `aeroplant simulate`; `rows` = duration 3 s at its rate.
+fn validate_and_compare_with(name: &str, assemble: &[&str], config: Option<&str>, rows: u64) {
     let dir = tmp(name);
-    let (model, fmu) = export(&dir, name, assemble);
+    let cfg = dir.join("plant.toml");
+    let mut extra: Vec<&str> = Vec::new();
+    if let Some(text) = config {
+        std::fs::write(&cfg, text).unwrap();
+        extra.extend(["--config", cfg.to_str().unwrap()]);
+    }
+    let (model, fmu) = export_with(&dir, name, assemble, &extra);
     let v = check(&["validate", fmu.to_str().unwrap()]);
     eprintln!("{name}: fmpy validate_fmu: {}", v["problems"]);
     assert_eq!(v["problems"], Value::Array(vec![]), "fmpy validation problems");
 
     let csv = dir.join(format!("{name}.csv"));
-    run_ok(&[
+    let mut args = vec![
         "simulate",
         model.to_str().unwrap(),
         "--doublet",
@@ -111,15 +130,25 @@ fn validate_and_compare(name: &str, assemble: &[&str]) {
         "3",
         "-o",
         csv.to_str().unwrap(),
-    ]);
+    ];
+    args.extend(&extra);
+    run_ok(&args);
     let d = check(&["doublet", fmu.to_str().unwrap(), csv.to_str().unwrap()]);
     eprintln!(
-        "{name}: simulate_fmu vs simulate: max |diff| {} (worst {}), {} rows x {} outputs, max excursion {}",
-        d["max_abs_diff"], d["worst_signal"], d["rows"], d["outputs"], d["max_output_excursion"]
+        "{name}: simulate_fmu vs simulate: max |diff| {} (worst {}; set directly: {}), {} rows x {} outputs, max \
+         excursion {}",
+        d["max_abs_diff"],
+        d["worst_signal"],
+        d["direct_max_abs_diff"],
+        d["rows"],
+        d["outputs"],
+        d["max_output_excursion"]
     );
     assert!(d.get("error").is_none(), "{d}");
-    assert_eq!(d["rows"], 3000);
+    assert_eq!(d["rows"], rows);
     assert!(d["max_abs_diff"].as_f64().unwrap() <= TOLERANCE, "FMU differs from simulate: {d}");
+    // Set directly, the recorded commands give the recorded outputs bit for bit.
+    assert_eq!(d["direct_max_abs_diff"].as_f64(), Some(0.0), "{d}");
     assert!(d["max_time_diff"].as_f64().unwrap() < 1e-9);
     // The doublet moved the plant: the comparison is not of two flat lines.
     assert!(d["max_output_excursion"].as_f64().unwrap() > 1e-3, "{d}");
@@ -134,6 +163,20 @@ fn rigid_fmu_validates_and_equals_simulate() {
 #[test]
 fn elastic_fmu_validates_and_equals_simulate() {
     validate_and_compare("elastic6", &["--scenario", "aeroelastic", "--elastic", "6"]);
+}
+
+/// Non-default settings reach the FMU as they reach simulate: 500 Hz, explicit third-order
+/// actuators, second-order ruddervators (one of them with its own bandwidth), other limits, a
+/// nonzero trim. (FMPy interpolates its input table linearly, w0·v + w1·v, which can move a held
+/// nonzero command by an ulp: the difference is then of that order, not 0.)
+#[test]
+fn configured_fmu_equals_simulate_with_the_same_config() {
+    let cfg = "rate_hz = 500.0\n\
+               [actuators.default]\norder = 3\na0 = 27000.0\na1 = 1900.0\na2 = 60.0\n\
+               min_rad = -0.3\nmax_rad = 0.3\nrate_rad_s = 1.5\ntrim_rad = 0.01\n\
+               [actuators.ruddervator_L]\norder = 2\nbandwidth_rad_s = 25.0\nzeta = 0.6\n\
+               [actuators.ruddervator_R]\nbandwidth_rad_s = 30.0\n";
+    validate_and_compare_with("configured", &["--scenario", "flight-dynamics"], Some(cfg), 1500);
 }
 
 #[test]

@@ -7,7 +7,8 @@ figures with its own run of `aeroplant simulate` and asserts; this script only m
         fmpy.validation.validate_fmu: the list of problems.
     fmu_check.py doublet FMU RECORDING.csv
         fmpy.simulate_fmu with the commands of an `aeroplant simulate` CSV recording (its cmd:*
-        columns, zero-order hold at the plant step); max |FMU - recording| over every output.
+        columns, zero-order hold at the plant step); max |FMU - recording| over every output;
+        and the same with the recorded commands set directly (fmi2SetReal, one doStep per row).
     fmu_check.py instances FMU
         two instances in one process, stepped alternately with different inputs, against each run
         alone; instantiate -> terminate -> free -> instantiate again; fmi2Reset; a doStep that is
@@ -108,6 +109,18 @@ def cmd_doublet(args):
         per_signal[v.name] = d
         if d > max_abs or worst is None:
             max_abs, worst = d, v.name
+    # The same commands set directly (fmi2SetReal of the recorded values, one doStep per row):
+    # no input interpolation in between, so any difference would be the FMU's own.
+    unzipdir = extract(args.fmu)
+    try:
+        s = Slave(unzipdir, md, "direct", Log())
+        cmds = [[float(data[i, col["cmd:" + v.name[len("delta_cmd_"):]]]) for v in inputs] for i in range(n)]
+        direct = np.array([s.step(u) for u in cmds])
+        s.close()
+    finally:
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    ref = np.stack([data[:, col[v.name]] for v in outputs], axis=1)
+    direct_max = float(np.max(np.abs(direct - ref)))
     t_err = float(np.max(np.abs(res["time"][1:] - data[:, col["sim_time_s"]])))
     moved = max(float(np.max(np.abs(data[:, col[v.name]] - data[0, col[v.name]]))) for v in outputs)
     return {
@@ -115,6 +128,7 @@ def cmd_doublet(args):
         "outputs": len(outputs),
         "dt_s": dt,
         "max_abs_diff": max_abs,
+        "direct_max_abs_diff": direct_max,
         "worst_signal": worst,
         "max_time_diff": t_err,
         "max_output_excursion": moved,
