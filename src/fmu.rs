@@ -169,7 +169,7 @@ impl FmuSetup {
         serde_json::to_string_pretty(self).expect("setup serialises") + "\n"
     }
 
-    /// The FMU's GUID: a name-based UUID of the model hash and the setup.
+    /// The FMU's GUID: the SHA-256 of the setup (which holds the model hash), first 16 bytes as a UUID.
     pub fn guid(&self) -> String {
         let h = Sha256::digest(self.to_json().as_bytes());
         let x: String = h.iter().take(16).map(|b| format!("{b:02x}")).collect();
