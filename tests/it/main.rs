@@ -18,6 +18,7 @@ mod export_npz;
 mod exposure;
 mod fit_default;
 mod flutter;
+mod fmu;
 mod gust_sensors;
 mod harness;
 mod op4;
