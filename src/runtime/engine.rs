@@ -102,6 +102,9 @@ pub enum RuntimeError {
     Gust(String),
 }
 
+/// Periodic statuses refresh their timing percentiles this often (ticks); see `timing_cache`.
+pub const TIMING_REFRESH_TICKS: u64 = 1000;
+
 /// The transports the loop drives.
 pub struct Io<'a> {
     pub commands: &'a mut dyn CommandSource,
@@ -165,6 +168,11 @@ pub struct Runtime<C: Clock> {
     controls_refused: u64,
     states_published: u64,
     ticks_since_status: u64,
+    /// The timing percentiles of the periodic statuses and the tick count they were taken at:
+    /// a percentile is a scan of the histograms, so it is refreshed every
+    /// [`TIMING_REFRESH_TICKS`] ticks, not with every status (in lockstep a status follows
+    /// every step). The counts in the status are always current; [`Runtime::status`] is fresh.
+    timing_cache: (u64, super::stats::TimingSummary),
     warnings: Vec<String>,
 }
 
@@ -224,6 +232,7 @@ impl<C: Clock> Runtime<C> {
             controls_refused: 0,
             states_published: 0,
             ticks_since_status: 0,
+            timing_cache: (0, super::stats::TimingSummary::default()),
             warnings: Vec::new(),
         })
     }
@@ -323,6 +332,12 @@ impl<C: Clock> Runtime<C> {
 
     /// Snapshot of counters and timing (computes percentiles; allocation-free).
     pub fn status(&self) -> RuntimeStatus {
+        RuntimeStatus { timing: self.stats.summary(), ..self.status_counts() }
+    }
+
+    /// [`status`](Self::status) with the timing counts but without the percentiles (left at
+    /// their default).
+    fn status_counts(&self) -> RuntimeStatus {
         RuntimeStatus {
             step_index: self.step_index,
             sim_time_ns: self.sim_time_ns(),
@@ -336,7 +351,7 @@ impl<C: Clock> Runtime<C> {
             controls_refused: self.controls_refused,
             states_published: self.states_published,
             record_rows_dropped: self.recorder.as_ref().map_or(0, |r| r.dropped()),
-            timing: self.stats.summary(),
+            timing: self.stats.summary_counts(),
         }
     }
 
@@ -361,7 +376,20 @@ impl<C: Clock> Runtime<C> {
         self.ticks_since_status += 1;
         if self.ticks_since_status >= self.s.status_every {
             self.ticks_since_status = 0;
-            let st = self.status();
+            let mut st = self.status_counts();
+            let ticks = self.stats.ticks;
+            if ticks < self.timing_cache.0
+                || ticks - self.timing_cache.0 >= TIMING_REFRESH_TICKS
+                || ticks < TIMING_REFRESH_TICKS
+            {
+                self.timing_cache = (ticks, self.stats.summary());
+            }
+            let counts = self.stats.summary_counts();
+            st.timing = super::stats::TimingSummary {
+                lateness_ns: self.timing_cache.1.lateness_ns,
+                compute_ns: self.timing_cache.1.compute_ns,
+                ..counts
+            };
             sink.publish_status(&st);
         }
     }

@@ -168,6 +168,20 @@ pub struct TimingSummary {
 }
 
 impl TimingStats {
+    /// The counts of [`summary`](Self::summary) without the percentiles (which scan the
+    /// histograms): cheap enough for every tick.
+    pub fn summary_counts(&self) -> TimingSummary {
+        TimingSummary {
+            ticks: self.ticks,
+            deadline_misses: self.deadline_misses,
+            overruns: self.overruns,
+            skipped: self.skipped,
+            host_stall_misses: self.host_stall_misses,
+            lateness_ns: Percentiles::default(),
+            compute_ns: Percentiles::default(),
+        }
+    }
+
     pub fn summary(&self) -> TimingSummary {
         TimingSummary {
             ticks: self.ticks,
