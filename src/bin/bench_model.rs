@@ -156,13 +156,7 @@ fn step_cost(case_dir: &Path) {
                 g.reset();
             }
             for k in 0..steps {
-                let outcome = match g.as_deref_mut() {
-                    None => p.step(&u, &mut y),
-                    Some(g) => {
-                        let r = g.rates((k + 1) as f64 * dt);
-                        p.step_with_gust(&u, r, &mut y)
-                    }
-                };
+                let outcome = aeroplant::plant::step_through(p, g.as_deref_mut(), k, &u, &mut y);
                 assert!(
                     matches!(outcome, aeroplant::plant::StepOutcome::Ok | aeroplant::plant::StepOutcome::Saturated),
                     "step {k}: {outcome:?}"

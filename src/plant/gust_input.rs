@@ -12,6 +12,7 @@
 //! Longitudinal turbulence u_g has no column in Q_hG and is not applied. Allocation-free; no
 //! clock: the caller gives the plant time.
 
+use super::{DiscretePlant, StepOutcome};
 use crate::disturbance::{DisturbanceError, Disturbances, GustAxis, OneMinusCosine};
 
 /// Most gust axes a model has (w_gust, v_gust).
@@ -30,6 +31,27 @@ pub enum GustInputError {
     UnknownAxis(String),
     #[error(transparent)]
     Disturbance(#[from] DisturbanceError),
+}
+
+/// Step `step_index` → `step_index + 1` of `plant` with the surface commands `u_cmd`, flying
+/// through `gust` when given (sampled at the end of the step, t = (step_index + 1)·dt): the one
+/// stepping sequence of the runtime, offline simulation and the example controller's offline
+/// loop, so their runs are bit-identical. Allocation-free.
+#[inline]
+pub fn step_through(
+    plant: &mut DiscretePlant,
+    gust: Option<&mut GustInput>,
+    step_index: u64,
+    u_cmd: &[f64],
+    y: &mut [f64],
+) -> StepOutcome {
+    match gust {
+        None => plant.step(u_cmd, y),
+        Some(g) => {
+            let rates = g.rates((step_index + 1) as f64 * plant.dt_s());
+            plant.step_with_gust(u_cmd, rates, y)
+        }
+    }
 }
 
 /// The gust inputs of one plant.

@@ -22,4 +22,4 @@ pub use discrete::{
     combine, eigenvalues_balanced, spectral_radius, zoh, ActuatorInfo, CombinedSystem, DiscretePlant, IcError,
     PlantError, PlantInfo, PlantOptions, StepOutcome,
 };
-pub use gust_input::{GustInput, GustInputError};
+pub use gust_input::{step_through, GustInput, GustInputError};

@@ -384,26 +384,21 @@ impl<C: Clock> Runtime<C> {
             {
                 self.timing_cache = (ticks, self.stats.summary());
             }
-            let counts = self.stats.summary_counts();
-            st.timing = super::stats::TimingSummary {
-                lateness_ns: self.timing_cache.1.lateness_ns,
-                compute_ns: self.timing_cache.1.compute_ns,
-                ..counts
-            };
+            st.timing.lateness_ns = self.timing_cache.1.lateness_ns;
+            st.timing.compute_ns = self.timing_cache.1.compute_ns;
             sink.publish_status(&st);
         }
     }
 
     /// One plant step with the held command; records the row.
     fn do_step(&mut self) -> StepOutcome {
-        let outcome = match &mut self.gust {
-            None => self.plant.step(self.cmd.held(), &mut self.y),
-            Some(g) => {
-                let t_next_s = (self.step_index + 1) as f64 * self.plant.dt_s();
-                let rates = g.rates(t_next_s);
-                self.plant.step_with_gust(self.cmd.held(), rates, &mut self.y)
-            }
-        };
+        let outcome = crate::plant::step_through(
+            &mut self.plant,
+            self.gust.as_mut(),
+            self.step_index,
+            self.cmd.held(),
+            &mut self.y,
+        );
         self.last_outcome = outcome;
         if matches!(outcome, StepOutcome::Ok | StepOutcome::Saturated) {
             self.step_index += 1;

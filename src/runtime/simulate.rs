@@ -12,7 +12,7 @@ use super::command::{CommandProcessor, WatchdogSettings};
 use super::engine::dt_ns;
 use super::io::IncomingCommand;
 use super::record::RecordRow;
-use crate::plant::{DiscretePlant, GustInput, StepOutcome};
+use crate::plant::{step_through, DiscretePlant, GustInput, StepOutcome};
 
 /// Offline input errors.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -95,14 +95,7 @@ pub fn simulate_through(
         }
         let cmd = IncomingCommand::new(k, k + 1, 0, &u);
         proc.offer(&cmd, k * dt).map_err(|r| SimError::Input { step: k, reason: r.describe().to_string() })?;
-        let outcome = match gust.as_deref_mut() {
-            None => plant.step(proc.held(), &mut y),
-            Some(g) => {
-                let rates = g.rates((k + 1) as f64 * plant.dt_s());
-                plant.step_with_gust(proc.held(), rates, &mut y)
-            }
-        };
-        match outcome {
+        match step_through(plant, gust.as_deref_mut(), k, proc.held(), &mut y) {
             StepOutcome::Ok => {}
             StepOutcome::Saturated => out.saturated_steps += 1,
             StepOutcome::Diverged => {

@@ -184,13 +184,9 @@ impl TimingStats {
 
     pub fn summary(&self) -> TimingSummary {
         TimingSummary {
-            ticks: self.ticks,
-            deadline_misses: self.deadline_misses,
-            overruns: self.overruns,
-            skipped: self.skipped,
-            host_stall_misses: self.host_stall_misses,
             lateness_ns: Percentiles::of(&self.lateness),
             compute_ns: Percentiles::of(&self.compute),
+            ..self.summary_counts()
         }
     }
 }

@@ -92,14 +92,7 @@ pub fn closed_loop_through(
         if let Err(e) = proc.offer_lockstep(&c, k, k * dt) {
             bail!("step {k}: the daemon would refuse this command ({e:?})");
         }
-        let outcome = match gust.as_deref_mut() {
-            None => plant.step(proc.held(), &mut y),
-            Some(g) => {
-                let rates = g.rates((k + 1) as f64 * plant.dt_s());
-                plant.step_with_gust(proc.held(), rates, &mut y)
-            }
-        };
-        match outcome {
+        match aeroplant::plant::step_through(plant, gust.as_deref_mut(), k, proc.held(), &mut y) {
             StepOutcome::Ok => {}
             StepOutcome::Saturated => saturated_steps += 1,
             StepOutcome::Diverged => bail!("step {k}: the plant diverged"),
