@@ -303,15 +303,26 @@ fn mcap_message_count(p: &Path) -> u64 {
 
 /// Every kind of bad message on both transports at once, against a free-running plant at
 /// 500 Hz: each kind is counted, and the plant keeps stepping at its rate meanwhile (its
-/// step count over its own wall clock).
+/// step count over its own wall clock). The plant runs with `overrun_policy = "catch-up"`, so
+/// a tick the 2-core host preempts past one period runs late rather than being dropped: the
+/// rate measures the stepping loop's throughput under the flood, not the host's scheduling.
 #[test]
 fn bad_messages_do_not_stop_a_free_running_plant() {
     let _serial = serial();
     let n = Names::new("rel_bad_free");
-    let d = start(&n, "plant.toml", "free_running", &["--rate", "500"]);
+    let d = start(&n, "plant_catch_up.toml", "free_running", &["--rate", "500"]);
     let mut z = zenoh(&n);
     let mut i = iox2(&n);
     let nsurf = z.info().surfaces.len();
+    // Warm-up flood, not measured: the first messages of each kind fault in code pages of the
+    // daemon and the client (a debug build idle for a while has them paged out) and open the
+    // zenoh and iceoryx2 paths; the rate is about the steady flood.
+    let warm = Instant::now();
+    while warm.elapsed() < Duration::from_millis(750) {
+        z.abuse(nsurf);
+        i.abuse(nsurf);
+    }
+    std::thread::sleep(Duration::from_millis(400));
     let first = z.latest_state(TIMEOUT).expect("state");
     let b = z.status().expect("status").counters;
     let t0 = Instant::now();
@@ -321,6 +332,11 @@ fn bad_messages_do_not_stop_a_free_running_plant() {
             c.abuse(nsurf);
         }
         rounds += 1;
+    }
+    // A control burst beyond the token bucket, back to back: rate limited however slowly the
+    // host let the flood above run (a slow round stays under the sustained rate).
+    for _ in 0..48 {
+        let _ = z.control_raw(br#"{"op":"resume"}"#);
     }
     // Still answering controls once the flood is over (after the bucket refills).
     std::thread::sleep(Duration::from_millis(400));
