@@ -267,6 +267,22 @@ impl RunArgs {
     }
 }
 
+/// The plant configuration `aeroplant run` uses, with `o` applied and validated: `config`, else
+/// `config/plant.toml` of the source tree if present, else the built-in defaults; and the file
+/// it came from. `aeroplant foxglove` finds the plant it follows the same way.
+pub fn load_run_config(config: Option<&Path>, o: &Overrides) -> Result<(PlantConfig, Option<PathBuf>)> {
+    let default_file = source_dir().join("config/plant.toml");
+    Ok(match config {
+        Some(p) => (load_config_with(p, o).map_err(|e| anyhow!("{e}"))?, Some(p.to_path_buf())),
+        None if default_file.is_file() => {
+            (load_config_with(&default_file, o).map_err(|e| anyhow!("{e}"))?, Some(default_file))
+        }
+        None => {
+            (parse_config_with(BUILTIN, "<built-in defaults>", &source_dir(), o).map_err(|e| anyhow!("{e}"))?, None)
+        }
+    })
+}
+
 /// Loads the configuration with the CLI overrides applied and validated once (no side effects).
 pub fn resolve(args: &RunArgs) -> Result<Resolved> {
     if let Some(f) = &args.zenoh_config {
@@ -274,17 +290,7 @@ pub fn resolve(args: &RunArgs) -> Result<Resolved> {
             bail!("--zenoh-config: {}: no such file", f.display());
         }
     }
-    let o = args.overrides();
-    let default_file = source_dir().join("config/plant.toml");
-    let (cfg, file) = match &args.config {
-        Some(p) => (load_config_with(p, &o).map_err(|e| anyhow!("{e}"))?, Some(p.clone())),
-        None if default_file.is_file() => {
-            (load_config_with(&default_file, &o).map_err(|e| anyhow!("{e}"))?, Some(default_file))
-        }
-        None => {
-            (parse_config_with(BUILTIN, "<built-in defaults>", &source_dir(), &o).map_err(|e| anyhow!("{e}"))?, None)
-        }
-    };
+    let (cfg, file) = load_run_config(args.config.as_deref(), &args.overrides())?;
     if let Some(p) = &args.iox2_prefix {
         aeroplant_proto::client::iox2_config(Some(p)).map_err(|e| anyhow!("--iox2-prefix \"{p}\": {e}"))?;
     }
@@ -414,7 +420,10 @@ impl Daemon {
         let mut recorder = None;
         let mut producer = None;
         if cfg.recording.csv.is_some() || cfg.recording.mcap.is_some() {
-            let (p, h) = start_recorder(&cfg.recording, &RecordLayout::from_plant(&plant, &cfg.plant_id))?;
+            let (p, h) = start_recorder(
+                &cfg.recording,
+                &RecordLayout::from_plant(&plant, &cfg.plant_id).with_info(wire.info.clone()),
+            )?;
             producer = Some(p);
             recorder = Some(h);
         }
@@ -560,7 +569,7 @@ impl Drop for Daemon {
 }
 
 /// Blocks SIGINT and SIGTERM in the calling thread (inherited by threads spawned afterwards).
-fn block_signals() -> libc::sigset_t {
+pub(crate) fn block_signals() -> libc::sigset_t {
     // SAFETY: plain sigset manipulation on a local; pthread_sigmask on the current thread.
     unsafe {
         let mut set: libc::sigset_t = std::mem::zeroed();
@@ -573,7 +582,7 @@ fn block_signals() -> libc::sigset_t {
 }
 
 /// Waits up to `timeout` for one of the signals in `set`; returns it.
-fn wait_signal(set: &libc::sigset_t, timeout: Duration) -> Option<i32> {
+pub(crate) fn wait_signal(set: &libc::sigset_t, timeout: Duration) -> Option<i32> {
     let ts =
         libc::timespec { tv_sec: timeout.as_secs() as libc::time_t, tv_nsec: timeout.subsec_nanos() as libc::c_long };
     // SAFETY: valid set and timespec; siginfo may be null.

@@ -13,6 +13,9 @@ pub mod analysis;
 pub mod artifact;
 pub mod axes;
 pub mod bench_util;
+#[cfg(feature = "transports")]
+pub mod bridge;
+pub mod channels;
 pub mod cli;
 pub mod closed_form;
 pub mod config;

@@ -134,6 +134,9 @@ enum Command {
     Flutter(aeroplant::cli::flutter::FlutterArgs),
     /// Run the plant daemon: steps the model at a fixed rate (or in lockstep) and serves it over zenoh / iceoryx2.
     Run(aeroplant::daemon::RunArgs),
+    /// Live view: a Foxglove WebSocket server following a running plant over zenoh (states,
+    /// sensors, surfaces, command, flags, Status, Info; the recordings' channels).
+    Foxglove(aeroplant::bridge::args::FoxgloveArgs),
 }
 
 fn bundled_case() -> PathBuf {
@@ -244,6 +247,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Flutter(args) => emit(&aeroplant::cli::flutter::run(&args)?)?,
         Command::Run(args) => aeroplant::daemon::run_cli(&args)?,
+        Command::Foxglove(args) => aeroplant::bridge::args::run_cli(&args)?,
     }
     Ok(())
 }

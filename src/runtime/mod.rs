@@ -14,6 +14,7 @@
 //! * [`io`]: the traits the transports implement ([`CommandSource`], [`StateSink`],
 //!   [`ControlSource`]), fixed-capacity messages, and an in-process [`io::loopback`].
 //! * [`engine`]: [`Runtime`] and its modes (free-running, lockstep, batch).
+//! * [`info`](mod@info): the protocol `Info` of a plant (transports, recordings, live view).
 //! * [`record`]: SPSC ring → writer thread → CSV + MCAP.
 //! * [`simulate`](mod@simulate): offline runs with the same step code, doublet and CSV inputs.
 
@@ -21,6 +22,7 @@ pub mod clock;
 pub mod command;
 pub mod engine;
 pub mod fixed;
+pub mod info;
 pub mod io;
 pub mod pacer;
 pub mod realtime;

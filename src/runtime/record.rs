@@ -12,20 +12,21 @@
 //! * **CSV**: one header line `step_index,sim_time_s [s],cmd:<surface> [rad]…,<output> [unit]…`
 //!   (name, a space, the unit in brackets), then one line per row. Floats are written in Rust's
 //!   shortest round-trip form, so the CSV reproduces the f64 values bit for bit.
-//! * **MCAP** (uncompressed chunks, with summary/index): one channel, topic
-//!   `aeroplant/<plant_id>/record`, message encoding `json`, schema encoding `jsonschema`
-//!   (schema name `aeroplant.PlantRecord`). Each message is a JSON object
-//!   `{"epoch":e,"step_index":k,"sim_time_ns":t,"sim_time_s":s,"cmd":{"<surface>":v…},"y":{"<output>":v…}}`;
-//!   log and publish time are the simulated time in ns, continued across resets (the recording
-//!   time, monotonic, so players show one timeline). Channel metadata carries `dt_s` and the
-//!   output units as a JSON object (`units`).
+//! * **MCAP** (uncompressed chunks, with summary/index): the plant's Foxglove channels
+//!   ([`crate::channels`]: `/aeroplant/state`, `/modal`, `/surfaces`, `/sensors`, `/gust`,
+//!   `/command`, `/info`; JSON messages with JSON Schemas), the same topics and schemas the live
+//!   bridge (`aeroplant foxglove`) serves, so a recording opens in Foxglove exactly like a live
+//!   run. One message per step on each output channel and on `command` (the command held over
+//!   the preceding step, `seq` 0), and the plant's Info once at the start. Log and publish time
+//!   are the simulated time in ns, continued across resets ([`crate::channels::Timeline`]), so
+//!   players show one timeline; messages carry `epoch` (resets since the start of the
+//!   recording), `step_index` and `sim_time_s`.
 //!
 //! A row's `step_index` is the number of steps completed since the last reset, as in the
 //! protocol's State: its outputs are at t = step_index·dt and `cmd` is the command that was
 //! held over the preceding step. A reset shows as a step index that does not increase; the
 //! MCAP messages number the epochs from 0 at the start of the recording.
 
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -36,6 +37,7 @@ use std::thread::JoinHandle;
 
 use rtrb::{Consumer, Producer, RingBuffer};
 
+use crate::channels::{document_spec, ChannelSpec, Channels, Kind, OutputSignal, Timeline};
 use crate::plant::DiscretePlant;
 use crate::statespace::Signal;
 
@@ -46,16 +48,37 @@ pub struct RecordLayout {
     pub dt_s: f64,
     pub surfaces: Vec<String>,
     pub outputs: Vec<Signal>,
+    /// The plant's protocol Info, written once to the MCAP `info` channel.
+    pub info: aeroplant_proto::Info,
 }
 
 impl RecordLayout {
+    /// The layout of `plant` run as `plant_id`; its Info says mode `batch` (an offline run)
+    /// until [`with_info`](Self::with_info) gives the running plant's own.
     pub fn from_plant(plant: &DiscretePlant, plant_id: &str) -> Self {
         Self {
             plant_id: plant_id.to_string(),
             dt_s: plant.dt_s(),
             surfaces: plant.surfaces().to_vec(),
             outputs: plant.outputs_signals().to_vec(),
+            info: crate::runtime::info::protocol_info(plant, plant_id, aeroplant_proto::Mode::Batch, ""),
         }
+    }
+
+    /// The same layout with the Info the plant publishes.
+    pub fn with_info(mut self, info: aeroplant_proto::Info) -> Self {
+        self.info = info;
+        self
+    }
+
+    /// The Foxglove channels of this layout.
+    pub fn channels(&self) -> Channels {
+        let outputs: Vec<OutputSignal> = self
+            .outputs
+            .iter()
+            .map(|o| OutputSignal { name: o.name.clone(), unit: o.unit.clone(), label: o.label.clone() })
+            .collect();
+        Channels::new(&self.plant_id, &self.surfaces, &outputs)
     }
 
     /// f64 slots per row in the ring: step, time, commands, outputs.
@@ -104,38 +127,58 @@ pub struct RecordRow {
 }
 
 /// Shortest round-trip float text; non-finite values (never produced by the plant) as `nan` /
-/// `inf` in CSV and `null` in JSON.
-fn push_f64(s: &mut String, v: f64, json: bool) {
+/// `inf`.
+fn push_f64(s: &mut String, v: f64) {
     if v.is_finite() {
         let _ = write!(s, "{v:?}");
-    } else if json {
-        s.push_str("null");
     } else {
         let _ = write!(s, "{v}");
     }
-}
-
-fn json_str(s: &str) -> String {
-    serde_json::to_string(s).unwrap_or_else(|_| "\"?\"".into())
 }
 
 /// CSV + MCAP writers for rows (used by the writer thread and by offline runs).
 pub struct RowWriter {
     layout: RecordLayout,
     csv: Option<(PathBuf, BufWriter<File>)>,
-    mcap: Option<(PathBuf, mcap::Writer<BufWriter<File>>, u16)>,
+    mcap: Option<McapSink>,
     line: String,
-    /// Pre-escaped JSON keys `"name":`.
-    cmd_keys: Vec<String>,
-    y_keys: Vec<String>,
-    seq: u32,
     rows: u64,
-    /// Reset bookkeeping (see the module docs): the last row's step and log time, the epoch
-    /// and the log time at which it began.
+    /// Reset bookkeeping (see the module docs): the last row's step, the epoch, the timeline.
     last_step: Option<u64>,
-    last_log_ns: u64,
     epoch: u32,
-    epoch_log_base_ns: u64,
+    timeline: Timeline,
+}
+
+/// The MCAP side of a [`RowWriter`]: the channels and their ids (output channels in
+/// [`Channels::output_specs`] order, then command).
+struct McapSink {
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    channels: Channels,
+    output_ids: Vec<u16>,
+    command_id: u16,
+    seq: u32,
+}
+
+impl McapSink {
+    fn add(
+        mw: &mut mcap::Writer<BufWriter<File>>,
+        spec: &ChannelSpec,
+        merr: &impl Fn(mcap::McapError) -> RecordError,
+    ) -> Result<u16, RecordError> {
+        let sid =
+            mw.add_schema(spec.schema_name, crate::channels::SCHEMA_ENCODING, spec.schema.as_bytes()).map_err(merr)?;
+        mw.add_channel(sid, &spec.topic, crate::channels::MESSAGE_ENCODING, &spec.metadata).map_err(merr)
+    }
+
+    fn write(&mut self, channel_id: u16, log_time: u64, msg: &[u8]) -> Result<(), RecordError> {
+        let header = mcap::records::MessageHeader { channel_id, sequence: self.seq, log_time, publish_time: log_time };
+        self.writer
+            .write_to_known_channel(&header, msg)
+            .map_err(|e| RecordError::Mcap { path: self.path.clone(), message: e.to_string() })?;
+        self.seq = self.seq.wrapping_add(1);
+        Ok(())
+    }
 }
 
 impl RowWriter {
@@ -146,14 +189,10 @@ impl RowWriter {
             csv: None,
             mcap: None,
             line: String::with_capacity(64 * layout.row_width()),
-            cmd_keys: layout.surfaces.iter().map(|s| format!("{}:", json_str(s))).collect(),
-            y_keys: layout.outputs.iter().map(|s| format!("{}:", json_str(&s.name))).collect(),
-            seq: 0,
             rows: 0,
             last_step: None,
-            last_log_ns: 0,
             epoch: 0,
-            epoch_log_base_ns: 0,
+            timeline: Timeline::default(),
         };
         if let Some(p) = csv {
             let mut f = BufWriter::new(File::create(p).map_err(io_err(p))?);
@@ -172,93 +211,50 @@ impl RowWriter {
             let merr = |e: mcap::McapError| RecordError::Mcap { path: p.to_path_buf(), message: e.to_string() };
             let f = BufWriter::new(File::create(p).map_err(io_err(p))?);
             let mut mw = mcap::WriteOptions::new().compression(None).profile("").create(f).map_err(merr)?;
-            let schema = Self::json_schema(layout);
-            let sid = mw.add_schema("aeroplant.PlantRecord", "jsonschema", schema.as_bytes()).map_err(merr)?;
-            let mut meta = BTreeMap::new();
-            meta.insert("dt_s".to_string(), format!("{:?}", layout.dt_s));
-            let units: serde_json::Map<String, serde_json::Value> =
-                layout.outputs.iter().map(|o| (o.name.clone(), serde_json::Value::String(o.unit.clone()))).collect();
-            meta.insert("units".to_string(), serde_json::Value::Object(units).to_string());
-            let topic = format!("aeroplant/{}/record", layout.plant_id);
-            let cid = mw.add_channel(sid, &topic, "json", &meta).map_err(merr)?;
-            w.mcap = Some((p.to_path_buf(), mw, cid));
+            let channels = layout.channels();
+            let output_ids = channels
+                .output_specs()
+                .map(|spec| McapSink::add(&mut mw, spec, &merr))
+                .collect::<Result<Vec<_>, _>>()?;
+            let command_id = McapSink::add(&mut mw, channels.command_spec(), &merr)?;
+            let info = serde_json::to_value(&layout.info)
+                .map_err(|e| RecordError::Mcap { path: p.to_path_buf(), message: format!("Info: {e}") })?;
+            let info_id = McapSink::add(&mut mw, &document_spec(Kind::Info, &layout.plant_id, &info), &merr)?;
+            let mut sink = McapSink { path: p.to_path_buf(), writer: mw, channels, output_ids, command_id, seq: 0 };
+            sink.write(info_id, 0, info.to_string().as_bytes())?;
+            w.mcap = Some(sink);
         }
         Ok(w)
-    }
-
-    fn json_schema(layout: &RecordLayout) -> String {
-        let num = serde_json::json!({"type": "number"});
-        let cmd: serde_json::Map<String, serde_json::Value> =
-            layout.surfaces.iter().map(|s| (s.clone(), num.clone())).collect();
-        let y: serde_json::Map<String, serde_json::Value> =
-            layout.outputs.iter().map(|o| (o.name.clone(), num.clone())).collect();
-        serde_json::json!({
-            "title": "aeroplant.PlantRecord",
-            "type": "object",
-            "properties": {
-                "epoch": {"type": "integer"},
-                "step_index": {"type": "integer"},
-                "sim_time_ns": {"type": "integer"},
-                "sim_time_s": {"type": "number"},
-                "cmd": {"type": "object", "properties": cmd},
-                "y": {"type": "object", "properties": y},
-            }
-        })
-        .to_string()
     }
 
     /// Appends one row to every open file.
     pub fn write_row(&mut self, step_index: u64, sim_time_ns: u64, cmd: &[f64], y: &[f64]) -> Result<(), RecordError> {
         let t_s = sim_time_ns as f64 * 1e-9;
         // Steps increase within an epoch; a step that does not follows a reset.
-        if self.last_step.is_some_and(|prev| step_index <= prev) {
+        let new_epoch = self.last_step.is_some_and(|prev| step_index <= prev);
+        if new_epoch {
             self.epoch = self.epoch.wrapping_add(1);
-            self.epoch_log_base_ns = self.last_log_ns;
         }
         self.last_step = Some(step_index);
-        let log_time = self.epoch_log_base_ns.saturating_add(sim_time_ns);
-        self.last_log_ns = log_time;
+        let log_time = self.timeline.log_time(new_epoch, sim_time_ns);
         if let Some((p, f)) = &mut self.csv {
             self.line.clear();
             let _ = write!(self.line, "{step_index},");
-            push_f64(&mut self.line, t_s, false);
+            push_f64(&mut self.line, t_s);
             for &v in cmd.iter().chain(y) {
                 self.line.push(',');
-                push_f64(&mut self.line, v, false);
+                push_f64(&mut self.line, v);
             }
             self.line.push('\n');
             f.write_all(self.line.as_bytes()).map_err(io_err(p))?;
         }
-        if let Some((p, mw, cid)) = &mut self.mcap {
-            self.line.clear();
-            let _ = write!(
-                self.line,
-                "{{\"epoch\":{},\"step_index\":{step_index},\"sim_time_ns\":{sim_time_ns},\"sim_time_s\":",
-                self.epoch
-            );
-            push_f64(&mut self.line, t_s, true);
-            self.line.push_str(",\"cmd\":{");
-            for (i, (k, &v)) in self.cmd_keys.iter().zip(cmd).enumerate() {
-                if i > 0 {
-                    self.line.push(',');
-                }
-                self.line.push_str(k);
-                push_f64(&mut self.line, v, true);
+        if let Some(m) = &mut self.mcap {
+            for k in 0..m.output_ids.len() {
+                m.channels.output_message(k, self.epoch, step_index, sim_time_ns, y, &mut self.line);
+                m.write(m.output_ids[k], log_time, self.line.as_bytes())?;
             }
-            self.line.push_str("},\"y\":{");
-            for (i, (k, &v)) in self.y_keys.iter().zip(y).enumerate() {
-                if i > 0 {
-                    self.line.push(',');
-                }
-                self.line.push_str(k);
-                push_f64(&mut self.line, v, true);
-            }
-            self.line.push_str("}}");
-            let header =
-                mcap::records::MessageHeader { channel_id: *cid, sequence: self.seq, log_time, publish_time: log_time };
-            mw.write_to_known_channel(&header, self.line.as_bytes())
-                .map_err(|e| RecordError::Mcap { path: p.clone(), message: e.to_string() })?;
-            self.seq = self.seq.wrapping_add(1);
+            m.channels.command_message(self.epoch, step_index, sim_time_ns, 0, cmd, &mut self.line);
+            m.write(m.command_id, log_time, self.line.as_bytes())?;
         }
         self.rows += 1;
         Ok(())
@@ -274,9 +270,10 @@ impl RowWriter {
         if let Some((p, mut f)) = self.csv.take() {
             f.flush().map_err(io_err(&p))?;
         }
-        if let Some((p, mut mw, _)) = self.mcap.take() {
-            mw.finish().map_err(|e| RecordError::Mcap { path: p.clone(), message: e.to_string() })?;
-            let mut inner = mw.into_inner();
+        if let Some(mut m) = self.mcap.take() {
+            let p = m.path.clone();
+            m.writer.finish().map_err(|e| RecordError::Mcap { path: p.clone(), message: e.to_string() })?;
+            let mut inner = m.writer.into_inner();
             inner.flush().map_err(io_err(&p))?;
         }
         Ok(self.rows)

@@ -32,8 +32,8 @@ use std::sync::Mutex;
 
 use aeroplant_proto::keys::PlantKeys;
 use aeroplant_proto::{
-    encode_json, Counters, Info, OutputInfo, State, StateSample, Status, SurfaceInfo, Timing,
-    MAX_SURFACES as PROTO_MAX_SURFACES, MAX_VALUES, PROTOCOL_VERSION,
+    encode_json, Counters, Info, State, StateSample, Status, Timing, MAX_SURFACES as PROTO_MAX_SURFACES, MAX_VALUES,
+    PROTOCOL_VERSION,
 };
 
 use crate::plant::{ActuatorLimits, DiscretePlant};
@@ -125,15 +125,6 @@ pub fn monotonic_ns() -> u64 {
     crate::runtime::MonotonicClock.now_ns()
 }
 
-/// The plant's outputs as the protocol lists them (name, unit, label: the model's own).
-pub fn output_infos(plant: &DiscretePlant) -> Vec<OutputInfo> {
-    plant
-        .outputs_signals()
-        .iter()
-        .map(|s| OutputInfo { name: s.name.clone(), unit: s.unit.clone(), label: s.label.clone() })
-        .collect()
-}
-
 /// Shared protocol context of one plant: Info, admission, counters, latest status.
 #[derive(Debug)]
 pub struct Wire {
@@ -164,11 +155,10 @@ impl Wire {
 
     /// Builds the context (and the Info) for `plant` run in `mode`, model hash `model_hash`.
     pub fn new(keys: PlantKeys, plant: &DiscretePlant, mode: Mode, model_hash: &str) -> Result<Self, TransportError> {
-        let outputs = output_infos(plant);
-        if outputs.len() > MAX_VALUES {
+        let n_outputs = plant.outputs_signals().len();
+        if n_outputs > MAX_VALUES {
             return Err(TransportError::Setup(format!(
-                "the plant has {} outputs; a State carries at most {MAX_VALUES}",
-                outputs.len()
+                "the plant has {n_outputs} outputs; a State carries at most {MAX_VALUES}"
             )));
         }
         if plant.n_inputs() > PROTO_MAX_SURFACES {
@@ -178,40 +168,7 @@ impl Wire {
             )));
         }
         let dt_ns = crate::runtime::dt_ns(plant.dt_s());
-        let info = Info {
-            plant_id: keys.id.to_string(),
-            protocol_version: PROTOCOL_VERSION,
-            model_hash: model_hash.to_string(),
-            dt_s: plant.dt_s(),
-            dt_ns,
-            rate_hz: 1.0 / plant.dt_s(),
-            mode,
-            surfaces: plant
-                .surfaces()
-                .iter()
-                .zip(plant.actuators())
-                .map(|(s, a)| SurfaceInfo {
-                    name: s.clone(),
-                    unit: "rad".into(),
-                    min_rad: a.limits.min,
-                    max_rad: a.limits.max,
-                    rate_limit_rad_s: a.limits.rate,
-                })
-                .collect(),
-            outputs,
-            n_states: plant.n_states() as u64,
-            fit: None,
-            unstable_modes: plant
-                .unstable_modes()
-                .iter()
-                .map(|m| aeroplant_proto::UnstableModeInfo {
-                    name: m.name.clone(),
-                    re_per_s: m.re_per_s,
-                    im_rad_s: m.im_rad_s,
-                    time_to_double_s: m.time_to_double_s,
-                })
-                .collect(),
-        };
+        let info = crate::runtime::info::protocol_info(plant, keys.id.as_ref(), mode, model_hash);
         let info_json = encode_json(&info).map_err(|e| TransportError::Setup(e.to_string()))?;
         Ok(Self {
             keys,

@@ -19,6 +19,7 @@ mod exposure;
 mod fit_default;
 mod flutter;
 mod fmu;
+mod foxglove;
 mod gust_sensors;
 mod harness;
 mod op4;

@@ -283,20 +283,22 @@ fn sigterm_flushes_the_recording() {
     let rows = std::fs::read_to_string(&csv).expect("csv").lines().count() as u64;
     let rec = rows - 1; // header
     assert!(rec == steps || rec == steps + 1, "CSV rows {rec} for {steps} steps");
-    let messages = mcap_message_count(&mcap);
-    assert_eq!(messages, rec, "MCAP messages = CSV rows");
+    let messages = mcap_message_count(&mcap, "/aeroplant/state");
+    assert_eq!(messages, rec, "MCAP state messages = CSV rows");
     eprintln!("SIGTERM after {steps} steps: {rec} CSV rows, {messages} MCAP messages");
     assert!(crate::harness::iox2_leftovers(&n.prefix).is_empty());
     crate::harness::remove_global_mgmt(&n.prefix);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-fn mcap_message_count(p: &Path) -> u64 {
+/// Messages on `topic` in a complete MCAP file.
+fn mcap_message_count(p: &Path, topic: &str) -> u64 {
     let bytes = std::fs::read(p).expect("mcap");
     let mut n = 0;
     for m in mcap::MessageStream::new(&bytes).expect("complete MCAP (magic, footer)") {
-        m.expect("message");
-        n += 1;
+        if m.expect("message").channel.topic == topic {
+            n += 1;
+        }
     }
     n
 }
@@ -587,7 +589,7 @@ fn soak_lockstep_short() {
 }
 
 #[test]
-#[ignore = "10^6 steps (~2 min): cargo test --test reliability -- --ignored"]
+#[ignore = "10^6 steps (~2 min): cargo test --test it reliability -- --ignored"]
 fn soak_lockstep_million_steps() {
     soak(env_u64("AEROPLANT_SOAK_STEPS", 1_000_000));
 }

@@ -71,24 +71,41 @@ fn recorder_writes_csv_and_a_valid_mcap() {
     let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
     assert_eq!(&bytes[..8], MCAP_MAGIC, "MCAP leading magic");
     assert_eq!(&bytes[bytes.len() - 8..], MCAP_MAGIC, "MCAP trailing magic");
-    let mut n = 0u64;
+    // The plant's Foxglove channels: one message per row on each output channel and on the
+    // command channel, the Info once at log time 0.
+    let mut per_topic: std::collections::BTreeMap<String, Vec<(u64, serde_json::Value)>> = Default::default();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
-        assert_eq!(m.channel.topic, "aeroplant/plant7/record");
-        assert_eq!(m.channel.message_encoding, "json");
+        assert_eq!(m.channel.message_encoding, "json", "{}", m.channel.topic);
         let s = m.channel.schema.as_ref().unwrap();
-        assert_eq!((s.name.as_str(), s.encoding.as_str()), ("aeroplant.PlantRecord", "jsonschema"));
+        assert_eq!(s.encoding, "jsonschema", "{}", m.channel.topic);
+        let kind = m.channel.topic.strip_prefix("/aeroplant/").expect("topic under /aeroplant/");
+        let title = format!("aeroplant.{}{}", kind[..1].to_uppercase(), &kind[1..]);
+        assert_eq!(s.name, title, "{}", m.channel.topic);
+        assert_eq!(m.channel.metadata.get("plant_id").map(String::as_str), Some("plant7"));
         let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-        n += 1;
-        if n == 1 {
-            assert_eq!(v["step_index"], 1);
-            assert_eq!(m.log_time, 1_000_000);
-            assert_eq!(v["cmd"]["elevator"].as_f64().unwrap(), 0.01 + 1e-9);
-            assert_eq!(v["y"]["theta"].as_f64().unwrap(), 1e-3 + 3.0 * 0.1 + 1e-17);
-            assert!(v["y"]["delta_aileron"].is_number());
-        }
+        per_topic.entry(m.channel.topic.clone()).or_default().push((m.log_time, v));
     }
-    assert_eq!(n, pushed);
+    let topics: Vec<&str> = per_topic.keys().map(String::as_str).collect();
+    assert_eq!(
+        topics,
+        ["/aeroplant/command", "/aeroplant/info", "/aeroplant/modal", "/aeroplant/state", "/aeroplant/surfaces"],
+        "a model without sensors or gust axes"
+    );
+    for t in ["/aeroplant/command", "/aeroplant/modal", "/aeroplant/state", "/aeroplant/surfaces"] {
+        assert_eq!(per_topic[t].len() as u64, pushed, "{t}");
+    }
+    let info = &per_topic["/aeroplant/info"];
+    assert_eq!(info.len(), 1);
+    assert_eq!((info[0].0, info[0].1["plant_id"].as_str()), (0, Some("plant7")));
+    let (t, state) = &per_topic["/aeroplant/state"][0];
+    assert_eq!((*t, state["step_index"].as_u64(), state["epoch"].as_u64()), (1_000_000, Some(1), Some(0)));
+    assert_eq!(state["theta"].as_f64().unwrap(), 1e-3 + 3.0 * 0.1 + 1e-17);
+    let (_, cmd) = &per_topic["/aeroplant/command"][0];
+    assert_eq!(cmd["deflections_rad"]["elevator"].as_f64().unwrap(), 0.01 + 1e-9);
+    assert_eq!(cmd["seq"].as_u64(), Some(0), "a recording does not know command sequence numbers");
+    assert!(per_topic["/aeroplant/surfaces"][0].1["delta_aileron"].is_number());
+    assert!(per_topic["/aeroplant/modal"][0].1["eta_1"].is_number());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -223,7 +240,7 @@ fn csv_input_tables() {
 }
 
 /// Writes a sample CSV + MCAP for external readers:
-/// `AEROPLANT_SAMPLE_DIR=/tmp/x cargo test --test runtime_record -- --ignored write_sample`.
+/// `AEROPLANT_SAMPLE_DIR=/tmp/x cargo test --test it -- --ignored write_sample`.
 #[test]
 #[ignore]
 fn write_sample_recording() {
