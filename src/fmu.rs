@@ -5,19 +5,22 @@
 //! Owns: the FMU's setup file (`resources/fmu.json`: step, actuator settings, divergence bound;
 //! the settings `aeroplant simulate` would build the plant with), the variable table (inputs,
 //! outputs, parameters, in value-reference order), the GUID, and `modelDescription.xml`.
-//! The stepping is [`DiscretePlant::step`] itself; nothing here steps.
+//! The stepping is [`DiscretePlant::step_with_gust`] itself; nothing here steps.
 //!
 //! # Variables (value reference = position in the table)
 //!
 //! 1. Inputs: the plant's command vector, one `delta_cmd_<surface>` per surface (absolute
-//!    deflection, rad; start = the trim command), in [`DiscretePlant::surfaces`] order.
+//!    deflection, rad; start = the trim command), in [`DiscretePlant::surfaces`] order; then one
+//!    gust velocity per gust axis of the model, `<axis>_m_s` (m/s, start 0), in
+//!    [`DiscretePlant::gusts`] order.
 //! 2. Outputs: every [`DiscretePlant::outputs_signals`] entry, with its unit. An output depends
-//!    on an input only where the plant's D matrix has a nonzero entry.
+//!    on a surface command only where the plant's D matrix has a nonzero entry, and on a gust
+//!    input only where [`gust_feedthrough`] has one.
 //! 3. Parameters (`fixed`, applied at exitInitializationMode by rebuilding the plant): `dt_s`,
 //!    and per surface the actuator dynamics (`bandwidth_rad_s` for the Butterworth third-order
 //!    form, `a0`/`a1`/`a2` for an explicit third-order one, `bandwidth_rad_s` = ωn and `zeta` for
 //!    the second-order one), `min_rad`, `max_rad`, `rate_rad_s`.
-//! 4. Constants (`local`): the trim deflection per surface.
+//! 4. Constants (`local`): the trim deflection per surface; with gust inputs, `airspeed_m_s`.
 //!
 //! New plant outputs appear without changes here: the table is built from the plant's lists.
 
@@ -25,6 +28,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::artifact::ModelArtifact;
+use crate::disturbance::GustAxis;
 use crate::plant::{ActuatorDynamics, ActuatorLimits, ActuatorSpec, DiscretePlant, PlantError, PlantOptions};
 use crate::statespace::{ContinuousModel, Signal};
 
@@ -302,11 +306,15 @@ impl Param {
 pub enum VarKind {
     /// Command of surface i (index into the plant's command vector).
     Input(usize),
+    /// Gust velocity of gust axis k (index into [`DiscretePlant::gusts`]), m/s.
+    GustInput(usize),
     /// Plant output i.
     Output(usize),
     Param(Param),
     /// Trim deflection of surface i (constant).
     Trim(usize),
+    /// The trim true airspeed (constant; only with gust inputs): gust angle = velocity / it.
+    Airspeed,
 }
 
 /// One row of the variable table.
@@ -323,6 +331,24 @@ pub struct Variable {
 /// The name of surface `s`'s command input.
 pub fn input_name(surface: &str) -> String {
     format!("delta_cmd_{surface}")
+}
+
+/// The name of gust axis `axis`'s velocity input (`w_gust` → `w_gust_m_s`).
+pub fn gust_input_name(axis: &str) -> String {
+    format!("{axis}_m_s")
+}
+
+fn gust_input_description(axis: &str) -> String {
+    let what = match GustAxis::from_name(axis) {
+        Some(GustAxis::Vertical) => "vertical gust velocity, positive up (air moving up)",
+        Some(GustAxis::Lateral) => "lateral gust velocity, positive to starboard (air moving to starboard)",
+        None => "gust velocity",
+    };
+    format!(
+        "{what}, true airspeed units; the gust angle {axis} is this / airspeed_m_s. Set at a communication point, \
+         the angle moves there (a jump acts as a step of the angle); within the step its rate is the input's first \
+         derivative (fmi2SetRealInputDerivatives, for that step only), else 0"
+    )
 }
 
 fn output_description(s: &Signal) -> String {
@@ -365,6 +391,17 @@ pub fn variables(plant: &DiscretePlant, setup: &FmuSetup) -> Vec<Variable> {
             start: Some(plant.trim_command()[i]),
         });
     }
+    // Gust inputs: one gust velocity per gust axis of the model (after the surfaces, as in the
+    // plant's input vector).
+    for (k, g) in plant.gusts().iter().enumerate() {
+        v.push(Variable {
+            name: gust_input_name(g),
+            kind: VarKind::GustInput(k),
+            unit: "m/s".into(),
+            description: gust_input_description(g),
+            start: Some(0.0),
+        });
+    }
     for (i, s) in plant.outputs_signals().iter().enumerate() {
         v.push(Variable {
             name: s.name.clone(),
@@ -404,12 +441,21 @@ pub fn variables(plant: &DiscretePlant, setup: &FmuSetup) -> Vec<Variable> {
             start: Some(a.trim_rad),
         });
     }
+    if !plant.gusts().is_empty() {
+        v.push(Variable {
+            name: "airspeed_m_s".into(),
+            kind: VarKind::Airspeed,
+            unit: "m/s".into(),
+            description: "trim true airspeed of the model: a gust angle is the gust velocity over it".into(),
+            start: Some(plant.combined().airspeed_m_s),
+        });
+    }
     v
 }
 
-/// Nonzero entries of the plant's D matrix over the surface commands (the FMU's inputs; a
-/// model's gust-rate inputs are driven inside the plant, not by the importer): (output, input,
-/// value).
+/// Nonzero entries of the plant's D matrix over the surface commands: (output, input, value).
+/// (The D columns of the gust rates act on an input derivative held over a step, never on a
+/// value at a communication point: see [`gust_feedthrough`].)
 pub fn feedthrough(plant: &DiscretePlant) -> Vec<(usize, usize, f64)> {
     let d = &plant.combined().d;
     let mut out = Vec::new();
@@ -421,6 +467,48 @@ pub fn feedthrough(plant: &DiscretePlant) -> Vec<(usize, usize, f64)> {
         }
     }
     out
+}
+
+/// How the outputs at a communication point follow a gust input set there, per unit change of
+/// the gust angle (rad; divide by the airspeed for per m/s): (output, gust axis, ∂y/∂g).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct GustFeedthrough {
+    /// In step mode a new value is a jump of the angle: the states move by the continuous B
+    /// column of the angle's rate times Δg ([`DiscretePlant::jump_gust_angles`]), so
+    /// ∂y/∂g = C·b_ġ (which includes the angle state's own column of C).
+    pub step: Vec<(usize, usize, f64)>,
+    /// Before the first step (instantiated, initialization mode) the value is the initial
+    /// angle ([`DiscretePlant::set_gust_angles`]): ∂y/∂g = the angle state's column of C.
+    pub init: Vec<(usize, usize, f64)>,
+}
+
+/// Index of gust axis k's angle state in the plant's state vector (the gust states come last).
+pub fn gust_state_index(plant: &DiscretePlant, k: usize) -> usize {
+    plant.n_states() - plant.gusts().len() + k
+}
+
+/// The nonzero entries of [`GustFeedthrough`] for `plant`.
+pub fn gust_feedthrough(plant: &DiscretePlant) -> GustFeedthrough {
+    let sys = plant.combined();
+    let (nc, n) = (plant.n_inputs(), plant.n_states());
+    let mut f = GustFeedthrough::default();
+    for k in 0..plant.gusts().len() {
+        let g = gust_state_index(plant, k);
+        let b = sys.b.column(nc + k);
+        for i in 0..sys.c.nrows() {
+            let mut cb = 0.0;
+            for j in 0..n {
+                cb += sys.c[(i, j)] * b[j];
+            }
+            if cb != 0.0 {
+                f.step.push((i, k, cb));
+            }
+            if sys.c[(i, g)] != 0.0 {
+                f.init.push((i, k, sys.c[(i, g)]));
+            }
+        }
+    }
+    f
 }
 
 /// SI base-unit exponents of a unit string such as `m/s`, `rad/s`, `1/s2`, `m/s^2`, `kg*m`;
@@ -524,7 +612,7 @@ pub fn model_description(art: &ModelArtifact, plant: &DiscretePlant, setup: &Fmu
     );
     let _ = writeln!(
         x,
-        r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>"#
+        r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>"#
     );
     let mut units: Vec<&str> = vars.iter().map(|v| v.unit.as_str()).collect();
     units.sort_unstable();
@@ -552,10 +640,10 @@ pub fn model_description(art: &ModelArtifact, plant: &DiscretePlant, setup: &Fmu
     let _ = writeln!(x, "  <ModelVariables>");
     for (vr, v) in vars.iter().enumerate() {
         let (causality, variability, initial) = match v.kind {
-            VarKind::Input(_) => ("input", "continuous", None),
+            VarKind::Input(_) | VarKind::GustInput(_) => ("input", "continuous", None),
             VarKind::Output(_) => ("output", "continuous", Some("calculated")),
             VarKind::Param(_) => ("parameter", "fixed", Some("exact")),
-            VarKind::Trim(_) => ("local", "constant", Some("exact")),
+            VarKind::Trim(_) | VarKind::Airspeed => ("local", "constant", Some("exact")),
         };
         let initial = initial.map(|i| format!(r#" initial="{i}""#)).unwrap_or_default();
         let start = v.start.map(|s| format!(r#" start="{}""#, real(s))).unwrap_or_default();
@@ -572,8 +660,11 @@ pub fn model_description(art: &ModelArtifact, plant: &DiscretePlant, setup: &Fmu
     // Dependencies: output i on input j where D[i, j] ≠ 0 (1-based indices into ModelVariables;
     // the inputs come first, so input j is index j + 1). At initialisation an output with
     // feedthrough also depends on that surface's actuator-dynamics parameters (D scales with
-    // them, e.g. ωn² of a second-order actuator).
+    // them, e.g. ωn² of a second-order actuator). Output i depends on gust input k where the
+    // gust feedthrough has an entry: C·b_ġ in step mode, the angle state's column of C at
+    // initialisation (see [`GustFeedthrough`]).
     let ft = feedthrough(plant);
+    let gft = gust_feedthrough(plant);
     let index_of = |k: VarKind| vars.iter().position(|v| v.kind == k).map(|p| p + 1);
     let deps = |out: usize, init: bool| -> String {
         let mut d: Vec<usize> = Vec::new();
@@ -589,6 +680,11 @@ pub fn model_description(art: &ModelArtifact, plant: &DiscretePlant, setup: &Fmu
                         d.extend(index_of(VarKind::Param(Param::Actuator { surface: j, field })));
                     }
                 }
+            }
+        }
+        for &(i, k, _) in if init { &gft.init } else { &gft.step } {
+            if i == out {
+                d.extend(index_of(VarKind::GustInput(k)));
             }
         }
         d.sort_unstable();

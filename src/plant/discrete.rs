@@ -807,6 +807,34 @@ impl DiscretePlant {
         }
         self.recompute_outputs();
     }
+    /// The gust angles now (rad, one per gust axis; the plant's gust states).
+    pub fn gust_angles(&self) -> &[f64] {
+        let ng = self.sys.gusts.len();
+        &self.z[self.n - ng..self.n]
+    }
+    /// Moves the gust angles to `angles` (rad, one per gust axis) as a jump of the angle in
+    /// time: the angle's rate is then an impulse Δg·δ(t), so every state the rate drives jumps
+    /// by the continuous B column of that rate times Δg (the gust's apparent-mass and lag
+    /// terms), and the angle state lands exactly on `angles`. This is the exact response of the
+    /// continuous plant to a step of the gust angle; [`set_gust_angles`](Self::set_gust_angles)
+    /// moves the angles alone (an initial condition). An axis whose angle does not change is
+    /// left untouched. Allocation-free.
+    pub fn jump_gust_angles(&mut self, angles: &[f64]) {
+        let (n, nc, ng) = (self.n, self.trim.len(), self.sys.gusts.len());
+        let off = n - ng;
+        for (k, &a) in angles.iter().enumerate().take(ng) {
+            let dg = a - self.z[off + k];
+            if dg == 0.0 || !dg.is_finite() {
+                continue;
+            }
+            let col = self.sys.b.column(nc + k);
+            for (z, &b) in self.z[..n].iter_mut().zip(col.iter()) {
+                *z += b * dg;
+            }
+            self.z[off + k] = a;
+        }
+        self.recompute_outputs();
+    }
     pub fn n_outputs(&self) -> usize {
         self.y.len()
     }

@@ -9,10 +9,18 @@
 //!   (logged) and never unwinds into the importer.
 //! * Messages go to the importer's `logger` callback (C-variadic) as `"%s"` plus one C string.
 //!   Errors and warnings are always logged; information only with `loggingOn`.
-//! * `fmi2DoStep` advances `h / dt` plant steps with the inputs held; a step that is not a
-//!   whole multiple of `dt_s` (relative tolerance [`STEP_RELATIVE_TOLERANCE`]), or that does not
-//!   start at the FMU's current time, is refused with `fmi2Error` and a log message and changes
-//!   nothing. No allocation per step: the buffers are sized at instantiation.
+//! * `fmi2DoStep` advances `h / dt` plant steps with the surface commands held; a step that is
+//!   not a whole multiple of `dt_s` (relative tolerance [`STEP_RELATIVE_TOLERANCE`]), or that
+//!   does not start at the FMU's current time, is refused with `fmi2Error` and a log message and
+//!   changes nothing. No allocation per step: the buffers are sized at instantiation.
+//! * Gust inputs (a model with gust axes): at `fmi2ExitInitializationMode` the gust angles start
+//!   at velocity / airspeed; at the start of `fmi2DoStep` the angle of each gust input set since
+//!   the last step moves to velocity / airspeed ([`DiscretePlant::jump_gust_angles`]: a jump is a
+//!   step of the angle, its rate's impulse included; an input not set leaves its angle where the
+//!   plant holds it); over the step the angles' rates are the first derivatives set by
+//!   `fmi2SetRealInputDerivatives` for that step (divided by the airspeed), else 0. A derivative
+//!   is used by the next `fmi2DoStep` only. Derivatives of surface commands are
+//!   accepted and ignored (the commands are held, as by the daemon and `aeroplant simulate`).
 //! * The `fixed` parameters (step, actuator dynamics and limits) are applied at
 //!   `fmi2ExitInitializationMode`, by rebuilding the plant when one of them changed.
 //!
@@ -30,7 +38,8 @@ use std::path::PathBuf;
 
 use aeroplant::artifact::ModelArtifact;
 use aeroplant::fmu::{
-    feedthrough, variables, FmuSetup, VarKind, Variable, MODEL_FILE, SETUP_FILE, STEP_RELATIVE_TOLERANCE,
+    feedthrough, gust_feedthrough, gust_state_index, variables, FmuSetup, GustFeedthrough, VarKind, Variable,
+    MODEL_FILE, SETUP_FILE, STEP_RELATIVE_TOLERANCE,
 };
 use aeroplant::plant::{DiscretePlant, StepOutcome};
 use aeroplant::statespace::ContinuousModel;
@@ -126,6 +135,18 @@ pub struct Instance {
     y: Vec<f64>,
     /// Nonzero D entries (output, input, value): outputs follow an input set between steps.
     feed: Vec<(usize, usize, f64)>,
+    /// Gust velocities as set (m/s, one per gust axis).
+    gust_v: Vec<f64>,
+    /// Gust inputs set since the last doStep (or exitInitializationMode): the next doStep moves
+    /// their angles to them; an input not set leaves its angle where the plant holds it.
+    gust_set: Vec<bool>,
+    /// First derivatives of the gust velocities for the next doStep (m/s², 0 when not set).
+    gust_dv: Vec<f64>,
+    /// Scratch: gust angles (rad) and their rates (rad/s) for the plant.
+    gust_angle: Vec<f64>,
+    gust_rate: Vec<f64>,
+    /// How outputs follow a gust input set between steps (per rad of gust angle).
+    gust_feed: GustFeedthrough,
     start_time: f64,
     steps: u64,
 }
@@ -202,7 +223,14 @@ impl Instance {
         };
         let vars = variables(&plant, &setup);
         let trim = plant.trim_command().to_vec();
+        let ng = plant.gusts().len();
         let inst = Box::new(Instance {
+            gust_v: vec![0.0; ng],
+            gust_dv: vec![0.0; ng],
+            gust_set: vec![false; ng],
+            gust_angle: vec![0.0; ng],
+            gust_rate: vec![0.0; ng],
+            gust_feed: gust_feedthrough(&plant),
             log,
             mode: Mode::Instantiated,
             model: art.model,
@@ -237,6 +265,7 @@ impl Instance {
         if self.setup != self.built {
             let p = self.setup.build_plant(&self.model).map_err(|e| format!("parameters: {e}"))?;
             self.feed = feedthrough(&p);
+            self.gust_feed = gust_feedthrough(&p);
             self.plant = p;
             self.built = self.setup.clone();
             self.log.info(&format!("plant rebuilt with the parameters set (dt {} s)", self.plant.dt_s()));
@@ -267,6 +296,9 @@ impl Instance {
         self.plant.reset_to_trim();
         self.u.copy_from_slice(self.plant.trim_command());
         self.held.copy_from_slice(self.plant.trim_command());
+        self.gust_v.fill(0.0);
+        self.gust_dv.fill(0.0);
+        self.gust_set.fill(false);
         self.start_time = 0.0;
         self.steps = 0;
         self.mode = Mode::Instantiated;
@@ -293,10 +325,29 @@ impl Instance {
                         y += d * (self.u[j] - self.held[j]);
                     }
                 }
+                // A gust input set since the last step moves the angle: in step mode as the jump
+                // the next doStep applies, before it as the initial angle.
+                let gust: &[(usize, usize, f64)] = match self.mode {
+                    Mode::Step => &self.gust_feed.step,
+                    Mode::Instantiated | Mode::Initialization => &self.gust_feed.init,
+                    Mode::Terminated | Mode::Error => &[],
+                };
+                let v_m_s = self.plant.combined().airspeed_m_s;
+                for &(o, k, c) in gust {
+                    if o != i || !self.gust_set[k] {
+                        continue;
+                    }
+                    let dg = self.gust_v[k] / v_m_s - self.plant.state()[gust_state_index(&self.plant, k)];
+                    if dg != 0.0 {
+                        y += c * dg;
+                    }
+                }
                 y
             }
+            VarKind::GustInput(k) => self.gust_v[k],
             VarKind::Param(p) => p.get(&self.setup),
             VarKind::Trim(i) => self.setup.actuators[i].trim_rad,
+            VarKind::Airspeed => self.plant.combined().airspeed_m_s,
         })
     }
 
@@ -321,6 +372,13 @@ impl Instance {
                 }
                 self.u[i] = value;
             }
+            VarKind::GustInput(k) => {
+                if matches!(mode, Mode::Terminated | Mode::Error) {
+                    return Err(format!("fmi2SetReal: {name}: not after fmi2Terminate or an error"));
+                }
+                self.gust_v[k] = value;
+                self.gust_set[k] = true;
+            }
             VarKind::Param(p) => {
                 if !matches!(mode, Mode::Instantiated | Mode::Initialization) {
                     return Err(format!(
@@ -330,7 +388,35 @@ impl Instance {
                 p.set(&mut self.setup, value);
             }
             VarKind::Output(_) => return Err(format!("fmi2SetReal: {name} is an output")),
-            VarKind::Trim(_) => return Err(format!("fmi2SetReal: {name} is a constant")),
+            VarKind::Trim(_) | VarKind::Airspeed => return Err(format!("fmi2SetReal: {name} is a constant")),
+        }
+        Ok(())
+    }
+
+    /// One entry of fmi2SetRealInputDerivatives: the first derivative of a gust input for the
+    /// next doStep; a surface command's is accepted and ignored (the commands are held).
+    fn set_input_derivative(&mut self, vr: Fmi2ValueReference, order: c_int, value: f64) -> Result<(), String> {
+        let mode = self.mode;
+        let v = self
+            .var(vr)
+            .ok_or_else(|| format!("fmi2SetRealInputDerivatives: no variable with value reference {vr}"))?;
+        let name = &v.name;
+        if !matches!(v.kind, VarKind::Input(_) | VarKind::GustInput(_)) {
+            return Err(format!("fmi2SetRealInputDerivatives: {name} is not an input"));
+        }
+        if matches!(mode, Mode::Terminated | Mode::Error) {
+            return Err(format!("fmi2SetRealInputDerivatives: {name}: not after fmi2Terminate or an error"));
+        }
+        if order != 1 {
+            return Err(format!(
+                "fmi2SetRealInputDerivatives: {name}: derivative order {order} (only the first derivative is used)"
+            ));
+        }
+        if !value.is_finite() {
+            return Err(format!("fmi2SetRealInputDerivatives: {name}: derivative {value} is not finite (refused)"));
+        }
+        if let VarKind::GustInput(k) = v.kind {
+            self.gust_dv[k] = value;
         }
         Ok(())
     }
@@ -360,8 +446,20 @@ impl Instance {
             ));
             return FMI2_ERROR;
         }
+        // The gust angles move to the inputs' (a jump acts as a step of the angle); over the step
+        // their rates are the derivatives set for it.
+        if !self.gust_v.is_empty() {
+            let v_m_s = self.plant.combined().airspeed_m_s;
+            let angles = self.plant.gust_angles();
+            for k in 0..self.gust_v.len() {
+                self.gust_angle[k] = if self.gust_set[k] { self.gust_v[k] / v_m_s } else { angles[k] };
+                self.gust_rate[k] = self.gust_dv[k] / v_m_s;
+            }
+            self.plant.jump_gust_angles(&self.gust_angle);
+            self.gust_set.fill(false);
+        }
         for _ in 0..n as u64 {
-            match self.plant.step(&self.u, &mut self.y) {
+            match self.plant.step_with_gust(&self.u, &self.gust_rate, &mut self.y) {
                 StepOutcome::Ok | StepOutcome::Saturated => self.steps += 1,
                 StepOutcome::Diverged => {
                     self.held.copy_from_slice(&self.u);
@@ -381,6 +479,7 @@ impl Instance {
             }
         }
         self.held.copy_from_slice(&self.u);
+        self.gust_dv.fill(0.0);
         FMI2_OK
     }
 }
@@ -555,6 +654,15 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Fmi2Component) -> Fmi2Sta
         }
         match i.apply_parameters() {
             Ok(()) => {
+                // The plant starts in the gust field as set: the initial gust angles.
+                if !i.gust_v.is_empty() {
+                    let v_m_s = i.plant.combined().airspeed_m_s;
+                    for k in 0..i.gust_v.len() {
+                        i.gust_angle[k] = i.gust_v[k] / v_m_s;
+                    }
+                    i.plant.set_gust_angles(&i.gust_angle);
+                    i.gust_set.fill(false);
+                }
                 i.mode = Mode::Step;
                 FMI2_OK
             }
@@ -754,12 +862,25 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     c: Fmi2Component,
-    _vr: *const u32,
-    _nvr: usize,
-    _order: *const c_int,
-    _v: *const f64,
+    vr: *const u32,
+    nvr: usize,
+    order: *const c_int,
+    value: *const f64,
 ) -> Fmi2Status {
-    unsupported(c, "fmi2SetRealInputDerivatives")
+    with_instance(c, "fmi2SetRealInputDerivatives", |i| {
+        let (Some(vr), Some(order), Some(vals)) = (slice(vr, nvr), slice(order, nvr), slice(value, nvr)) else {
+            i.log.error("fmi2SetRealInputDerivatives: null array");
+            return FMI2_ERROR;
+        };
+        let mut status = FMI2_OK;
+        for ((&r, &o), &v) in vr.iter().zip(order).zip(vals) {
+            if let Err(e) = i.set_input_derivative(r, o, v) {
+                i.log.error(&e);
+                status = FMI2_ERROR;
+            }
+        }
+        status
+    })
 }
 
 #[no_mangle]

@@ -1,8 +1,10 @@
 //! The FMI 2.0 ABI of this crate called directly, as an importer calls it, on a small model with
-//! a direct feedthrough (a second-order actuator's δ̈ into an output): no allocation in
-//! fmi2SetReal / fmi2DoStep / fmi2GetReal (a counting global allocator, so this is a test binary
-//! of its own), the feedthrough declared in modelDescription.xml and served between steps, the
-//! fixed parameters applied at fmi2ExitInitializationMode, and what is refused.
+//! a direct feedthrough (a second-order actuator's δ̈ into an output) and on one with a gust axis:
+//! no allocation in fmi2SetReal / fmi2SetRealInputDerivatives / fmi2DoStep / fmi2GetReal (a
+//! counting global allocator, so this is a test binary of its own), the feedthrough declared in
+//! modelDescription.xml and served between steps, the gust input's jump and derivative against
+//! the plant stepped directly, the fixed parameters applied at fmi2ExitInitializationMode,
+//! independent instances, and what is refused.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -61,7 +63,10 @@ fn artifact() -> ModelArtifact {
     let b = DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.5]);
     let c = DMatrix::identity(2, 2);
     let d = DMatrix::from_row_slice(2, 3, &[0.0, 0.0, 0.0, 0.0, 0.0, 0.1]);
-    let model = model_from_matrices(a, b, c, d);
+    artifact_of(model_from_matrices(a, b, c, d))
+}
+
+fn artifact_of(model: aeroplant::statespace::ContinuousModel) -> ModelArtifact {
     let provenance = Provenance {
         case: "abi-test".into(),
         case_dir: ".".into(),
@@ -87,7 +92,10 @@ struct Fmu {
 }
 
 fn fmu(tag: &str) -> Fmu {
-    let art = artifact();
+    fmu_of(tag, artifact(), DynamicsSetup::Second { bandwidth_rad_s: 30.0, zeta: 0.7 })
+}
+
+fn fmu_of(tag: &str, art: ModelArtifact, dynamics: DynamicsSetup) -> Fmu {
     let setup = FmuSetup {
         format: SETUP_FORMAT.into(),
         model_hash: art.model_hash(),
@@ -96,7 +104,7 @@ fn fmu(tag: &str) -> Fmu {
         max_state_norm: 1e8,
         actuators: vec![ActuatorSetup {
             surface: "s0".into(),
-            dynamics: DynamicsSetup::Second { bandwidth_rad_s: 30.0, zeta: 0.7 },
+            dynamics,
             min_rad: -0.3,
             max_rad: 0.3,
             rate_rad_s: 2.0,
@@ -345,6 +353,241 @@ fn refused_calls() {
         assert_eq!(fmi2DoStep(c, 1.0, 1e-3, 1), FMI2_ERROR, "not the FMU's time");
         assert_eq!(fmi2DoStep(c, 0.0, 3e-3 * (1.0 + 1e-12), 1), FMI2_OK, "within the tolerance");
         assert_eq!(fmi2GetFMUstate(c, &mut std::ptr::null_mut()), FMI2_ERROR);
+        fmi2Terminate(c);
+        fmi2FreeInstance(c);
+    }
+}
+
+/// Two states, one surface `s0` and one gust axis `w_gust` (channels [δ, g, δ̇, ġ, δ̈, g̈]):
+/// x0 driven by δ, x1 by the gust angle (2) and its rate (0.5); y1 = x1 + 0.3 g + 0.1 ġ.
+/// Airspeed 20 m/s. With a third-order actuator the surface has no feedthrough.
+fn gust_artifact() -> ModelArtifact {
+    let a = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, -2.0]);
+    let b = DMatrix::from_row_slice(2, 6, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.5, 0.0, 0.0]);
+    let c = DMatrix::identity(2, 2);
+    let d = DMatrix::from_row_slice(2, 6, &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.1, 0.0, 0.0]);
+    let mut model = model_from_matrices(a, b, c, d);
+    model.surfaces = vec!["s0".into()];
+    model.gusts = vec!["w_gust".into()];
+    model.trim.v_m_s = AIRSPEED;
+    artifact_of(model)
+}
+
+const AIRSPEED: f64 = 20.0;
+
+fn gust_fmu(tag: &str) -> Fmu {
+    fmu_of(tag, gust_artifact(), DynamicsSetup::Butterworth3 { bandwidth_rad_s: 20.0 })
+}
+
+/// The gust model's plant, built as the FMU builds it.
+fn gust_plant(f: &Fmu) -> aeroplant::plant::DiscretePlant {
+    f.setup.build_plant(&gust_artifact().model).unwrap()
+}
+
+// Value references of the gust model.
+const GU: u32 = 0;
+const GV: u32 = 1;
+const GY0: u32 = 2;
+const GY1: u32 = 3;
+const GDELTA: u32 = 4;
+const GANGLE: u32 = 5;
+const GAIRSPEED: u32 = 12;
+
+fn set_der(c: Fmi2Component, vr: u32, order: i32, v: f64) -> Fmi2Status {
+    unsafe { fmi2SetRealInputDerivatives(c, &vr, 1, &order, &v) }
+}
+
+fn gust_outputs(c: Fmi2Component) -> [f64; 4] {
+    [get(c, GY0), get(c, GY1), get(c, GDELTA), get(c, GANGLE)]
+}
+
+#[test]
+fn gust_inputs_are_declared() {
+    let f = gust_fmu("gust-table");
+    let plant = gust_plant(&f);
+    let v = variables(&plant, &f.setup);
+    let names: Vec<&str> = v.iter().map(|x| x.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "delta_cmd_s0",
+            "w_gust_m_s",
+            "y0",
+            "y1",
+            "delta_s0",
+            "w_gust",
+            "dt_s",
+            "actuator_s0_bandwidth_rad_s",
+            "actuator_s0_min_rad",
+            "actuator_s0_max_rad",
+            "actuator_s0_rate_rad_s",
+            "actuator_s0_trim_rad",
+            "airspeed_m_s"
+        ]
+    );
+    assert_eq!(v[GV as usize].kind, VarKind::GustInput(0));
+    assert_eq!(v[GV as usize].start, Some(0.0));
+    assert_eq!(v[GAIRSPEED as usize].start, Some(AIRSPEED));
+    assert!(f.xml.contains(r#"canInterpolateInputs="true""#), "{}", f.xml);
+    assert!(
+        f.xml.contains(r#"name="w_gust_m_s" valueReference="1" description="vertical gust velocity, positive up"#),
+        "{}",
+        f.xml
+    );
+    assert!(f.xml.contains(r#"causality="input" variability="continuous"><Real unit="m/s" start="0.0"/>"#));
+    // Step mode: a new value is a jump of the angle, ∂y/∂g = C·b_ġ: y1 = 0.5 (x1 ← ġ) + 0.3 (D on
+    // g), the angle output 1; y0 and delta_s0 nothing. At initialisation the initial angle: y1 0.3.
+    assert!(
+        f.xml.contains(
+            r#"<Outputs>
+      <Unknown index="3" dependencies=""/>
+      <Unknown index="4" dependencies="2"/>
+      <Unknown index="5" dependencies=""/>
+      <Unknown index="6" dependencies="2"/>
+    </Outputs>"#
+        ),
+        "{}",
+        f.xml
+    );
+    let gf = aeroplant::fmu::gust_feedthrough(&plant);
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+    assert!(gf.step.len() == 2 && gf.step[0].0 == 1 && close(gf.step[0].2, 0.8), "{gf:?}");
+    assert!(gf.step[1].0 == 3 && close(gf.step[1].2, 1.0), "{gf:?}");
+    assert!(gf.init.len() == 2 && close(gf.init[0].2, 0.3) && close(gf.init[1].2, 1.0), "{gf:?}");
+}
+
+/// The gust input through the ABI is the plant driven directly: the initial angle at
+/// exitInitializationMode, a jump at each doStep (served by fmi2GetReal before it), the
+/// derivative as the rate over one doStep only, zero-order hold without one.
+#[test]
+fn gust_input_is_the_plant_driven_directly() {
+    let f = gust_fmu("gust-served");
+    let mut p = gust_plant(&f);
+    let mut y = vec![0.0; p.n_outputs()];
+    let trim = [0.01];
+    let c = f.instantiate(&f.setup.guid(), 1);
+    unsafe {
+        assert_eq!(fmi2EnterInitializationMode(c), FMI2_OK);
+        assert_eq!(set(c, GV, 4.0), FMI2_OK);
+        // Initialization mode: the initial angle 4/20 = 0.2, y1 = 0.3·0.2.
+        assert!((get(c, GANGLE) - 0.2).abs() < 1e-15 && (get(c, GY1) - 0.06).abs() < 1e-15);
+        assert_eq!(fmi2ExitInitializationMode(c), FMI2_OK);
+    }
+    p.set_gust_angles(&[4.0 / AIRSPEED]);
+    assert_eq!(gust_outputs(c), [p.outputs()[0], p.outputs()[1], p.outputs()[2], p.outputs()[3]]);
+    // Step mode: 6 m/s is a jump of 0.1 rad; before the step y1 shows it (0.06 + 0.8·0.1).
+    assert_eq!(set(c, GV, 6.0), FMI2_OK);
+    assert!((get(c, GANGLE) - 0.3).abs() < 1e-15, "{}", get(c, GANGLE));
+    assert!((get(c, GY1) - 0.14).abs() < 1e-15, "{}", get(c, GY1));
+    assert_eq!(unsafe { fmi2DoStep(c, 0.0, 1e-3, 1) }, FMI2_OK);
+    p.jump_gust_angles(&[6.0 / AIRSPEED]);
+    p.step_with_gust(&trim, &[0.0], &mut y);
+    assert_eq!(gust_outputs(c), [y[0], y[1], y[2], y[3]], "zero-order hold: the plant with rate 0");
+    assert!(y[1] > 0.14, "the gust moved x1 ({})", y[1]);
+    // A derivative of 2 m/s² over a step of 5 ms: the rate 2/20 rad/s for 5 plant steps.
+    assert_eq!(set_der(c, GV, 1, 2.0), FMI2_OK);
+    assert_eq!(unsafe { fmi2DoStep(c, 1e-3, 5e-3, 1) }, FMI2_OK);
+    for _ in 0..5 {
+        p.step_with_gust(&trim, &[2.0 / AIRSPEED], &mut y);
+    }
+    assert_eq!(gust_outputs(c), [y[0], y[1], y[2], y[3]], "derivative: the plant with that rate");
+    assert!((y[3] - (0.3 + 0.1 * 5e-3)).abs() < 1e-15, "the angle ramped: {}", y[3]);
+    // Not set again: the angle stays where the ramp took it, and the derivative was for one step
+    // only. Set again (the same 6 m/s): the angle jumps back to 0.3 at the next doStep.
+    assert_eq!(unsafe { fmi2DoStep(c, 6e-3, 1e-3, 1) }, FMI2_OK);
+    p.step_with_gust(&trim, &[0.0], &mut y);
+    assert_eq!(gust_outputs(c), [y[0], y[1], y[2], y[3]]);
+    assert_eq!(set(c, GV, 6.0), FMI2_OK);
+    assert!((get(c, GANGLE) - 0.3).abs() < 1e-15);
+    assert_eq!(unsafe { fmi2DoStep(c, 7e-3, 1e-3, 1) }, FMI2_OK);
+    p.jump_gust_angles(&[6.0 / AIRSPEED]);
+    p.step_with_gust(&trim, &[0.0], &mut y);
+    assert_eq!(gust_outputs(c), [y[0], y[1], y[2], y[3]]);
+    // A surface command's derivative is accepted and ignored; what is refused.
+    assert_eq!(set_der(c, GU, 1, 5.0), FMI2_OK);
+    assert_eq!(set_der(c, GV, 2, 1.0), FMI2_ERROR, "second derivative");
+    assert_eq!(set_der(c, GV, 1, f64::NAN), FMI2_ERROR);
+    assert_eq!(set_der(c, GY1, 1, 1.0), FMI2_ERROR, "an output");
+    assert_eq!(set_der(c, 99, 1, 1.0), FMI2_ERROR, "no such variable");
+    assert_eq!(unsafe { fmi2SetRealInputDerivatives(c, std::ptr::null(), 1, &1, &1.0) }, FMI2_ERROR);
+    assert_eq!(set(c, GV, f64::INFINITY), FMI2_ERROR);
+    assert_eq!(get(c, GV), 6.0, "the last value is held");
+    assert_eq!(set(c, GAIRSPEED, 30.0), FMI2_ERROR, "a constant");
+    assert_eq!(get(c, GAIRSPEED), AIRSPEED);
+    assert_eq!(unsafe { fmi2DoStep(c, 8e-3, 1e-3, 1) }, FMI2_OK);
+    p.step_with_gust(&trim, &[0.0], &mut y);
+    assert_eq!(gust_outputs(c), [y[0], y[1], y[2], y[3]], "the refused derivatives changed nothing");
+    // fmi2Reset: calm air again.
+    unsafe {
+        assert_eq!(fmi2Reset(c), FMI2_OK);
+        assert_eq!(get(c, GV), 0.0);
+        assert_eq!(get(c, GANGLE), 0.0);
+        fmi2FreeInstance(c);
+    }
+}
+
+/// Two instances with different gusts, stepped alternately, each equal to its run alone.
+#[test]
+fn gust_instances_are_independent() {
+    let f = gust_fmu("gust-instances");
+    let gust = |k: usize, amp: f64| amp * (1.0 - (k as f64 * 0.05).cos());
+    let run = |cs: &[(Fmi2Component, f64)], n: usize| -> Vec<Vec<[f64; 4]>> {
+        let mut out = vec![Vec::new(); cs.len()];
+        for k in 0..n {
+            for (o, &(c, amp)) in out.iter_mut().zip(cs) {
+                assert_eq!(set(c, GV, gust(k, amp)), FMI2_OK);
+                assert_eq!(set_der(c, GV, 1, (gust(k + 1, amp) - gust(k, amp)) / 1e-3), FMI2_OK);
+                assert_eq!(unsafe { fmi2DoStep(c, k as f64 * 1e-3, 1e-3, 1) }, FMI2_OK);
+                o.push(gust_outputs(c));
+            }
+        }
+        out
+    };
+    let (a, b) = (f.ready(), f.ready());
+    let together = run(&[(a, 3.0), (b, -5.0)], 300);
+    let (a2, b2) = (f.ready(), f.ready());
+    let alone_a = run(&[(a2, 3.0)], 300);
+    let alone_b = run(&[(b2, -5.0)], 300);
+    assert_eq!(together[0], alone_a[0]);
+    assert_eq!(together[1], alone_b[0]);
+    assert_ne!(together[0], together[1]);
+    for c in [a, b, a2, b2] {
+        unsafe { fmi2FreeInstance(c) };
+    }
+}
+
+#[test]
+fn gust_set_derivative_do_step_get_allocate_nothing() {
+    let f = gust_fmu("gust-alloc");
+    let c = f.ready();
+    let out_vr = [GY0, GY1, GDELTA, GANGLE];
+    let mut y = [0.0; 4];
+    let mut t = 0.0;
+    for k in 0..10 {
+        set(c, GV, 0.1 * k as f64);
+        assert_eq!(unsafe { fmi2DoStep(c, t, 1e-3, 1) }, FMI2_OK);
+        t += 1e-3;
+    }
+    let (n, ok) = count(|| {
+        let mut ok = true;
+        for k in 0..2000 {
+            let v = 3.0 * ((k as f64) * 0.01).sin();
+            ok &= set(c, GU, 0.01 + 0.02 * ((k as f64) * 0.02).sin()) == FMI2_OK;
+            ok &= set(c, GV, v) == FMI2_OK;
+            if k % 3 != 0 {
+                ok &= set_der(c, GV, 1, 0.03 * ((k as f64) * 0.01).cos() / 1e-3) == FMI2_OK;
+            }
+            let h = if k % 2 == 0 { 1e-3 } else { 5e-3 };
+            ok &= unsafe { fmi2DoStep(c, t, h, 1) } == FMI2_OK;
+            t += h;
+            ok &= unsafe { fmi2GetReal(c, out_vr.as_ptr(), 4, y.as_mut_ptr()) } == FMI2_OK;
+        }
+        ok
+    });
+    assert!(ok);
+    assert_eq!(n, 0, "allocations in set/setDerivatives/doStep/get with a gust input");
+    assert!(y[3] != 0.0 && y[1] != 0.0, "the gust moved the plant");
+    unsafe {
         fmi2Terminate(c);
         fmi2FreeInstance(c);
     }
