@@ -66,7 +66,9 @@ def cmd_doublet(args):
     dt = float(md.defaultExperiment.stepSize)
     names, data = read_recording(args.recording)
     col = {n: i for i, n in enumerate(names)}
-    inputs = variables(md)["input"]
+    # The surface commands; gust velocity inputs keep their start value 0 (calm air, as in a
+    # recording made without --gust).
+    inputs = [v for v in variables(md)["input"] if v.name.startswith("delta_cmd_")]
     outputs = variables(md)["output"]
     steps = data[:, col["step_index"]].astype(np.int64)
     n = len(steps)

@@ -451,8 +451,8 @@ impl Instance {
         if !self.gust_v.is_empty() {
             let v_m_s = self.plant.combined().airspeed_m_s;
             let angles = self.plant.gust_angles();
-            for k in 0..self.gust_v.len() {
-                self.gust_angle[k] = if self.gust_set[k] { self.gust_v[k] / v_m_s } else { angles[k] };
+            for (k, &held) in angles.iter().enumerate() {
+                self.gust_angle[k] = if self.gust_set[k] { self.gust_v[k] / v_m_s } else { held };
                 self.gust_rate[k] = self.gust_dv[k] / v_m_s;
             }
             self.plant.jump_gust_angles(&self.gust_angle);

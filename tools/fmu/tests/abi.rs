@@ -592,3 +592,62 @@ fn gust_set_derivative_do_step_get_allocate_nothing() {
         fmi2FreeInstance(c);
     }
 }
+
+/// A 1 − cos gust fed through the FMU's gust velocity input, set at every communication point
+/// with its first derivative over the step, is `simulate_through` of the same gust (the
+/// offline run with the daemon's gust sequence: the angle piecewise linear between the samples
+/// at the step ends), to rounding; with a surface command change in the middle, so the surface
+/// and the gust act together. Communication step = the plant step (a longer one gives the
+/// importer's own linear interpolation of its samples over the whole step, not the plant's).
+#[test]
+fn gust_velocity_with_its_derivative_is_simulate_through_the_same_gust() {
+    use aeroplant::disturbance::{Disturbances, GustAxis, OneMinusCosine};
+    use aeroplant::plant::gust_input::GustInput;
+    use aeroplant::runtime::simulate::simulate_through;
+    use aeroplant::runtime::Inputs;
+
+    let f = gust_fmu("gust-simulate");
+    let gust = OneMinusCosine::new(GustAxis::Vertical, 0.5, 3.0, 0.01).unwrap(); // 50 ms long at 20 m/s
+    let n = 120usize;
+    let cmds: Vec<Vec<f64>> = (0..n).map(|k| vec![if k < 40 { 0.01 } else { 0.03 }]).collect();
+    let mut p = gust_plant(&f);
+    let dt = p.dt_s();
+    let mut d = Disturbances::new(AIRSPEED, None).unwrap();
+    d.schedule_gust(gust).unwrap();
+    let mut gi = GustInput::new(d, p.gusts(), dt).unwrap();
+    let sim = simulate_through(&mut p, Inputs::Rows(&cmds), n as u64, Some(&mut gi)).unwrap();
+    assert_eq!(sim.rows.len(), n);
+    let w = |k: usize| gust.velocity_m_s(k as f64 * dt, AIRSPEED);
+    let peak = sim.rows.iter().map(|r| r.y[1].abs()).fold(0.0, f64::max);
+    assert!(peak > 0.05, "the gust moved y1 ({peak})");
+
+    {
+        let m = 1usize;
+        let c = f.instantiate(&f.setup.guid(), 1);
+        let h = m as f64 * dt;
+        let mut worst = 0.0f64;
+        unsafe {
+            assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), FMI2_OK);
+            assert_eq!(fmi2EnterInitializationMode(c), FMI2_OK);
+            assert_eq!(set(c, GV, w(0)), FMI2_OK);
+            assert_eq!(fmi2ExitInitializationMode(c), FMI2_OK);
+            for j in 0..n / m {
+                let k = j * m;
+                assert_eq!(set(c, GU, cmds[k][0]), FMI2_OK);
+                if j > 0 {
+                    assert_eq!(set(c, GV, w(k)), FMI2_OK);
+                }
+                assert_eq!(set_der(c, GV, 1, (w(k + m) - w(k)) / h), FMI2_OK);
+                assert_eq!(fmi2DoStep(c, k as f64 * dt, h, 1), FMI2_OK);
+                let row = &sim.rows[k + m - 1];
+                let got = gust_outputs(c);
+                for (i, g) in got.iter().enumerate() {
+                    worst = worst.max((g - row.y[i]).abs());
+                }
+            }
+            fmi2FreeInstance(c);
+        }
+        assert!(worst <= 1e-12 * peak, "max |FMU - simulate| {worst:e} (peak {peak})");
+        eprintln!("communication step {m} x dt: max |FMU - simulate| = {worst:e} (peak y1 {peak})");
+    }
+}
