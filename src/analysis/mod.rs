@@ -11,8 +11,14 @@
 //!   lag-state part is a `lag` root).
 //! - Longitudinal: |û| = |u|/V above |α| = |w|/V → `phugoid`, else `short-period`; real roots
 //!   get `-1`, `-2` suffixes (paper Table 2).
-//! - Lateral: complex → `dutch-roll`; real → the one with the largest |p|/|r| is `roll`, the
-//!   one with the largest |r|/|p| among the rest is `spiral`.
+//! - Lateral: complex → `dutch-roll`; real → among the roll-like ones (roll kinetic energy
+//!   I_xx|p|² above yaw and sideslip, I_zz|r|² + m|v|²) the one with the largest |p|/|r| is
+//!   `roll`, the one with the largest |r|/|p| among the rest is `spiral`. So a lone slow real
+//!   root (p = λφ small beside r ≈ gφ/V) is the spiral, never the roll.
+//! - With unsteady aerodynamics the roll subsidence can sit among the lag roots of the roll
+//!   column (|λ| near V/b times a lag root) and carry more lag-state energy than kinetic: when
+//!   no other root is the roll, the `lag` root with the largest roll-energy share whose kinetic
+//!   energy is lateral and roll-like is named `roll`.
 //! - Elastic: `elastic:<mode name>` of the mode with the largest energy.
 
 pub mod eigen;
@@ -120,6 +126,9 @@ pub fn name_roots(values: &[Complex<f64>], parts: &[Participation], w: &Weights,
     let mut lat_real = Vec::new();
     let mut zeros = Vec::new();
     let mut complex_roll = false;
+    // Roots named `lag` whose kinetic energy is lateral and roll-like: (root, roll-energy share).
+    let mut roll_in_lag: Vec<(usize, f64)> = Vec::new();
+    let roll_like = |p: &Participation| w.ixx * p.p * p.p > w.izz * p.r * p.r + w.m * p.v * p.v;
     for k in 0..n {
         let l = values[k];
         let p = &parts[k];
@@ -134,6 +143,9 @@ pub fn name_roots(values: &[Complex<f64>], parts: &[Participation], w: &Weights,
         let e_lag = l.norm_sqr() * lag;
         if e_lag > 10.0 * e_kin {
             names[k] = "lag".to_string();
+            if e_lat > e_long.max(e_el) && roll_like(p) {
+                roll_in_lag.push((k, w.ixx * p.p * p.p / (e_kin + e_lag)));
+            }
             continue;
         }
         if e_el > e_long.max(e_lat) {
@@ -193,10 +205,23 @@ pub fn name_roots(values: &[Complex<f64>], parts: &[Participation], w: &Weights,
     number(&mut long_real_sp, "short-period", &mut names);
     number(&mut long_real_ph, "phugoid", &mut names);
     let ratio = |k: usize| parts[k].p / parts[k].r.max(1e-300);
-    let roll_real =
-        if complex_roll { None } else { lat_real.iter().copied().max_by(|&a, &b| ratio(a).total_cmp(&ratio(b))) };
+    let roll_real = if complex_roll {
+        None
+    } else {
+        lat_real.iter().copied().filter(|&k| roll_like(&parts[k])).max_by(|&a, &b| ratio(a).total_cmp(&ratio(b)))
+    };
     if let Some(roll) = roll_real {
         names[roll] = "roll".to_string();
+    } else if !complex_roll {
+        if let Some(&(k, _)) = roll_in_lag.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+            // Both roots of a conjugate pair.
+            let conj = values[k].conj();
+            for &(j, _) in &roll_in_lag {
+                if j == k || (values[j] - conj).norm() <= 1e-9 * values[k].norm() {
+                    names[j] = "roll".to_string();
+                }
+            }
+        }
     }
     {
         let rest: Vec<usize> = lat_real.iter().copied().filter(|&k| Some(k) != roll_real).collect();
@@ -367,4 +392,71 @@ pub fn sort_roots(roots: &mut [Root]) {
             .then(b.wn.total_cmp(&a.wn))
             .then(b.im.total_cmp(&a.im))
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const W: Weights = Weights { v: 50.0, m: 1000.0, ixx: 1500.0, iyy: 2000.0, izz: 3000.0 };
+
+    /// A lateral real root λ with bank φ = 1: p = λφ, yaw rate r, sideslip v (m/s).
+    fn lateral(lambda: f64, r: f64, v: f64) -> Participation {
+        Participation { p: lambda.abs(), phi: 1.0, r, v, psi: r / lambda.abs().max(1e-3), ..Default::default() }
+    }
+
+    fn real(x: f64) -> Complex<f64> {
+        Complex::new(x, 0.0)
+    }
+
+    #[test]
+    fn rigid_roll_and_spiral() {
+        // Roll subsidence: p = 15 φ, r small. Spiral: p = 0.03 φ, r ≈ gφ/V = 0.196 φ.
+        let parts = [lateral(-15.0, 0.5, 0.1), lateral(0.03, 0.196, 0.2)];
+        let names = name_roots(&[real(-15.0), real(0.03)], &parts, &W, 20.0);
+        assert_eq!(names, ["roll", "spiral"]);
+    }
+
+    #[test]
+    fn a_lone_slow_real_lateral_root_is_the_spiral() {
+        let names = name_roots(&[real(0.03)], &[lateral(0.03, 0.196, 0.2)], &W, 20.0);
+        assert_eq!(names, ["spiral"]);
+    }
+
+    #[test]
+    fn a_roll_subsidence_among_the_lag_roots_is_the_roll() {
+        // Two lag roots near −16: one carries the roll (roll-like kinetic part), the other the
+        // pitch (longitudinal kinetic part); both have lag-state energy far above kinetic.
+        let mut roll = lateral(-15.4, 0.5, 0.1);
+        roll.lag = 1e4 * W.ixx * roll.p * roll.p / (15.4f64 * 15.4);
+        let mut pitch = Participation { q: 1.0, w: 0.1, theta: 0.06, ..Default::default() };
+        pitch.lag = 1e6;
+        let mut weak = lateral(-16.6, 0.4, 0.1);
+        weak.p = 1.0;
+        weak.lag = 1e8;
+        let spiral = lateral(0.03, 0.196, 0.2);
+        let names =
+            name_roots(&[real(-15.4), real(-16.5), real(-16.6), real(0.03)], &[roll, pitch, weak, spiral], &W, 20.0);
+        assert_eq!(names, ["roll", "lag", "lag", "spiral"]);
+    }
+
+    #[test]
+    fn a_complex_roll_among_the_lag_roots_names_both_conjugates() {
+        let mut roll = lateral(-16.7, 0.5, 0.1);
+        roll.p = 17.2;
+        roll.lag = 1e6;
+        let spiral = lateral(0.03, 0.196, 0.2);
+        let l = Complex::new(-16.7, 4.4);
+        let names = name_roots(&[l, l.conj(), real(0.03)], &[roll.clone(), roll, spiral], &W, 20.0);
+        assert_eq!(names, ["roll", "roll", "spiral"]);
+    }
+
+    #[test]
+    fn a_roll_root_outside_the_lags_keeps_the_lag_roots_lag() {
+        let mut lagged = lateral(-16.6, 0.5, 0.1);
+        lagged.lag = 1e8;
+        let parts = [lateral(-15.0, 0.5, 0.1), lagged, lateral(0.03, 0.196, 0.2)];
+        let names = name_roots(&[real(-15.0), real(-16.6), real(0.03)], &parts, &W, 20.0);
+        assert_eq!(names, ["roll", "lag", "spiral"]);
+    }
 }
