@@ -73,7 +73,8 @@ pub fn export_fmu(model: &Path, opts: &SimOptions<'_>, fmi: u32, output: &Path) 
     Ok(FmuSummary {
         bytes,
         guid: setup.guid(),
-        n_inputs: plant.n_inputs(),
+        // The FMU's inputs: a command per surface and a velocity per gust axis.
+        n_inputs: plant.n_inputs() + plant.gusts().len(),
         n_outputs: plant.n_outputs(),
         dt_s: plant.dt_s(),
     })
