@@ -27,6 +27,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+use aeroplant_proto::OutputInfo;
 use serde_json::{json, Map, Value};
 
 /// Prefix of every topic.
@@ -114,14 +115,6 @@ impl Kind {
             Kind::Sensors
         }
     }
-}
-
-/// One named output: name, unit, optional label (the case's mode name of a modal output).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct OutputSignal {
-    pub name: String,
-    pub unit: String,
-    pub label: Option<String>,
 }
 
 /// A channel's description (what a sink advertises or an MCAP file declares).
@@ -221,7 +214,7 @@ pub fn document_spec(kind: Kind, plant_id: &str, example: &Value) -> ChannelSpec
 impl Channels {
     /// The channels of a plant with these surfaces and outputs (in the plant's output order).
     /// Output channels with no outputs (no sensors, no gust axes) are left out.
-    pub fn new(plant_id: &str, surfaces: &[String], outputs: &[OutputSignal]) -> Self {
+    pub fn new(plant_id: &str, surfaces: &[String], outputs: &[OutputInfo]) -> Self {
         let mut by_kind: BTreeMap<Kind, Vec<usize>> = BTreeMap::new();
         for (i, o) in outputs.iter().enumerate() {
             by_kind.entry(Kind::of_output(&o.name, surfaces)).or_default().push(i);
@@ -394,8 +387,8 @@ impl Timeline {
 mod tests {
     use super::*;
 
-    fn sig(name: &str, unit: &str) -> OutputSignal {
-        OutputSignal { name: name.into(), unit: unit.into(), label: None }
+    fn sig(name: &str, unit: &str) -> OutputInfo {
+        OutputInfo { name: name.into(), unit: unit.into(), label: None }
     }
 
     #[test]
@@ -404,7 +397,7 @@ mod tests {
         let outs = vec![
             sig("u", "m/s"),
             sig("theta", "rad"),
-            OutputSignal { name: "eta_1".into(), unit: "1".into(), label: Some("E01".into()) },
+            OutputInfo { name: "eta_1".into(), unit: "1".into(), label: Some("E01".into()) },
             sig("delta_elevator", "rad"),
             sig("imu_fz", "m/s^2"),
             sig("w_gust", "rad"),

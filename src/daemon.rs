@@ -283,13 +283,17 @@ pub fn load_run_config(config: Option<&Path>, o: &Overrides) -> Result<(PlantCon
     })
 }
 
+/// `--zenoh-config`, when given, must name a file (`aeroplant run` and `aeroplant foxglove`).
+pub fn check_zenoh_config(file: Option<&Path>) -> Result<()> {
+    match file {
+        Some(f) if !f.is_file() => bail!("--zenoh-config: {}: no such file", f.display()),
+        _ => Ok(()),
+    }
+}
+
 /// Loads the configuration with the CLI overrides applied and validated once (no side effects).
 pub fn resolve(args: &RunArgs) -> Result<Resolved> {
-    if let Some(f) = &args.zenoh_config {
-        if !f.is_file() {
-            bail!("--zenoh-config: {}: no such file", f.display());
-        }
-    }
+    check_zenoh_config(args.zenoh_config.as_deref())?;
     let (cfg, file) = load_run_config(args.config.as_deref(), &args.overrides())?;
     if let Some(p) = &args.iox2_prefix {
         aeroplant_proto::client::iox2_config(Some(p)).map_err(|e| anyhow!("--iox2-prefix \"{p}\": {e}"))?;

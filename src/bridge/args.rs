@@ -54,11 +54,7 @@ impl FoxgloveArgs {
         if !(self.wait_s.is_finite() && self.wait_s > 0.0) {
             bail!("--wait-s: must be > 0, got {}", self.wait_s);
         }
-        if let Some(f) = &self.zenoh_config {
-            if !f.is_file() {
-                bail!("--zenoh-config: {}: no such file", f.display());
-            }
-        }
+        crate::daemon::check_zenoh_config(self.zenoh_config.as_deref())?;
         let o = Overrides { plant_id: self.plant_id.clone(), ..Overrides::default() };
         let (cfg, file) = crate::daemon::load_run_config(self.config.as_deref(), &o)?;
         let from = file.map_or_else(|| "the built-in defaults".to_string(), |f| f.display().to_string());

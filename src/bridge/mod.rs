@@ -38,7 +38,7 @@ use aeroplant_proto::{decode_command, decode_json, Counters, Info, State, Status
 use zenoh::handlers::RingChannel;
 use zenoh::Wait;
 
-use crate::channels::{document_spec, ChannelSpec, Channels, Kind, OutputSignal, Timeline};
+use crate::channels::{document_spec, ChannelSpec, Channels, Kind, Timeline};
 
 /// Foxglove's default WebSocket port.
 pub const DEFAULT_PORT: u16 = 8765;
@@ -128,12 +128,7 @@ struct Served {
 impl Served {
     fn new(ctx: &Arc<foxglove::Context>, info: &Info) -> Result<Self, String> {
         let surfaces: Vec<String> = info.surfaces.iter().map(|s| s.name.clone()).collect();
-        let outputs: Vec<OutputSignal> = info
-            .outputs
-            .iter()
-            .map(|o| OutputSignal { name: o.name.clone(), unit: o.unit.clone(), label: o.label.clone() })
-            .collect();
-        let channels = Channels::new(&info.plant_id, &surfaces, &outputs);
+        let channels = Channels::new(&info.plant_id, &surfaces, &info.outputs);
         let info_value = serde_json::to_value(info).map_err(|e| format!("Info: {e}"))?;
         let status_value = serde_json::to_value(sample_status(info)).map_err(|e| format!("Status: {e}"))?;
         Ok(Self {

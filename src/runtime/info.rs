@@ -5,14 +5,16 @@
 use aeroplant_proto::{Info, Mode, OutputInfo, SurfaceInfo, UnstableModeInfo, PROTOCOL_VERSION};
 
 use crate::plant::DiscretePlant;
+use crate::statespace::Signal;
 
-/// The plant's outputs as the protocol lists them (name, unit, label: the model's own).
+/// One output as the protocol lists it (name, unit, label: the model's own).
+pub fn output_info(s: &Signal) -> OutputInfo {
+    OutputInfo { name: s.name.clone(), unit: s.unit.clone(), label: s.label.clone() }
+}
+
+/// The plant's outputs as the protocol lists them.
 pub fn output_infos(plant: &DiscretePlant) -> Vec<OutputInfo> {
-    plant
-        .outputs_signals()
-        .iter()
-        .map(|s| OutputInfo { name: s.name.clone(), unit: s.unit.clone(), label: s.label.clone() })
-        .collect()
+    plant.outputs_signals().iter().map(output_info).collect()
 }
 
 /// The protocol `Info` of `plant` run as `plant_id` in `mode`, model hash `model_hash` (no fit

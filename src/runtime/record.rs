@@ -37,7 +37,7 @@ use std::thread::JoinHandle;
 
 use rtrb::{Consumer, Producer, RingBuffer};
 
-use crate::channels::{document_spec, ChannelSpec, Channels, Kind, OutputSignal, Timeline};
+use crate::channels::{document_spec, ChannelSpec, Channels, Kind, Timeline};
 use crate::plant::DiscretePlant;
 use crate::statespace::Signal;
 
@@ -73,11 +73,7 @@ impl RecordLayout {
 
     /// The Foxglove channels of this layout.
     pub fn channels(&self) -> Channels {
-        let outputs: Vec<OutputSignal> = self
-            .outputs
-            .iter()
-            .map(|o| OutputSignal { name: o.name.clone(), unit: o.unit.clone(), label: o.label.clone() })
-            .collect();
+        let outputs: Vec<_> = self.outputs.iter().map(crate::runtime::info::output_info).collect();
         Channels::new(&self.plant_id, &self.surfaces, &outputs)
     }
 

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use crate::harness::python;
+use crate::harness::{python, root};
 use serde_json::Value;
 
 /// Max |FMU − simulate| accepted on every output.
@@ -22,10 +22,6 @@ const TOLERANCE: f64 = 1e-12;
 
 fn bin() -> &'static Path {
     Path::new(env!("CARGO_BIN_EXE_aeroplant"))
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 /// Builds the cdylib next to the aeroplant binary (same profile, same target directory).

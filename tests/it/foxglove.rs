@@ -11,17 +11,13 @@
 //!   an advertised topic and a field of its schema.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command as Cmd;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-use crate::harness::{daemon_args, free_port, python, start_daemon, stop_daemon, zenoh_client, Names, Proc};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::harness::{daemon_args, free_port, python, root, start_daemon, stop_daemon, zenoh_client, Names, Proc};
 
 fn bridge(n: &Names, port: u16, extra: &[&str]) -> Proc {
     let mut cmd = Cmd::new(env!("CARGO_BIN_EXE_aeroplant"));
