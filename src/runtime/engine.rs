@@ -692,8 +692,11 @@ impl<C: Clock> Runtime<C> {
             self.stats.ticks += 1;
             self.do_step();
             steps += 1;
-            self.publish(io.states);
+            // The status first: a controller that asks for it as soon as this state arrives
+            // sees the counters of this step (the stored status is only replaced between
+            // queries, so storing it after the state could leave the previous one there).
             self.maybe_status(io.states);
+            self.publish(io.states);
             let end = self.clock.now_ns();
             last_pub = end;
             self.stats.compute.record(end.saturating_sub(now));
