@@ -17,8 +17,8 @@
 //! | `rate_hz` | > 0 | required |
 //! | `mode` | `free_running` \| `lockstep` \| `batch` (the protocol's names) | `free_running` |
 //! | `overrun_policy` | `skip` \| `catch-up` \| `fault` | `skip` |
-//! | `wait` | how free-running waits for a deadline: `sleep` \| `sleep-spin` \| `slices` (see `runtime::pacer`, `docs/pacing.md`) | `slices` |
-//! | `spin_margin_us`, `sleep_slice_us` | > 0: the spin margin of `sleep-spin`, the slice of `slices` | 200, 100 |
+//! | `wait` | how free-running waits for a deadline: `sleep` \| `sleep-spin` \| `slices` \| `slices-spin` (see `runtime::pacer`, `docs/pacing.md`) | `slices-spin` |
+//! | `spin_margin_us`, `sleep_slice_us` | > 0: the spin margin of `sleep-spin` (200) and of `slices-spin` (100, at most a quarter of the period), the slice of `slices` and `slices-spin` (100) | see left |
 //! | `allow_unstable` | bool | false |
 //! | `state_decimation` | publish every N-th step, ≥ 1 | 1 |
 //! | `[realtime]` | `sched_fifo`, `priority` (1–99), `mlockall`, `cpu` | off, 80, off, none |
@@ -559,12 +559,9 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
             &[("skip", OverrunPolicy::Skip), ("catch-up", OverrunPolicy::CatchUp), ("fault", OverrunPolicy::Fault)],
         )?,
     };
-    let margin_us = positive(
-        &ctx,
-        None,
-        "spin_margin_us",
-        raw.spin_margin_us.unwrap_or(WaitStrategy::DEFAULT_MARGIN_NS as f64 * 1e-3),
-    )?;
+    let margin_us = |default_ns: u64| {
+        positive(&ctx, None, "spin_margin_us", raw.spin_margin_us.unwrap_or(default_ns as f64 * 1e-3))
+    };
     let slice_us = positive(
         &ctx,
         None,
@@ -574,8 +571,15 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
     let us = |v: f64| (v * 1e3).round() as u64;
     let strategies = [
         ("sleep", WaitStrategy::Sleep),
-        ("sleep-spin", WaitStrategy::SleepSpin { margin_ns: us(margin_us) }),
+        ("sleep-spin", WaitStrategy::SleepSpin { margin_ns: us(margin_us(WaitStrategy::DEFAULT_MARGIN_NS)?) }),
         ("slices", WaitStrategy::Slices { slice_ns: us(slice_us) }),
+        (
+            "slices-spin",
+            WaitStrategy::SlicesSpin {
+                slice_ns: us(slice_us),
+                margin_ns: us(margin_us(WaitStrategy::DEFAULT_SLICES_SPIN_MARGIN_NS)?),
+            },
+        ),
     ];
     let wait =
         one_of(&ctx, None, "wait", raw.wait.as_deref().unwrap_or(WaitStrategy::default().as_str()), &strategies)?;

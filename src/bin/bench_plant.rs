@@ -5,11 +5,12 @@
 //!
 //! * `--ticks N`: ticks per lateness run (default: 2 s worth per rate; use 1000000 for p99.9).
 //! * `--wait W`: the pacer's wait strategy for the lateness runs: `sleep`, `sleep-spin`,
-//!   `slices` or `all` (default: every strategy, each with its CPU cost: the thread's user +
-//!   system time over the wall time of the run, % of one core).
+//!   `slices`, `slices-spin` or `all` (default: every strategy, each with its CPU cost: the
+//!   thread's user + system time over the wall time of the run, % of one core).
 //! * `--margin-us M`: the spin margin of `sleep-spin` (default 200; a margin of a whole period
-//!   spins all the time: every miss left is then the host's, a floor no strategy can beat).
-//! * `--slice-us S`: the slice of `slices` (default 100).
+//!   spins all the time: every miss left is then the host's, a floor no strategy can beat) and
+//!   of `slices-spin` (default 100, at most a quarter of the period).
+//! * `--slice-us S`: the slice of `slices` and `slices-spin` (default 100).
 //! * `--rates R,..`: the rates of the lateness table, Hz (default 1000,10000).
 //! * `--lateness-only`: only the lateness table.
 //! * `--fifo`: SCHED_FIFO 80 + mlockall for the paced runs (needs CAP_SYS_NICE; falls back
@@ -34,7 +35,8 @@ struct Args {
     fifo: bool,
     quick: bool,
     waits: Vec<WaitStrategy>,
-    margin_ns: u64,
+    /// `--margin-us`, else each strategy's default.
+    margin_ns: Option<u64>,
     slice_ns: u64,
     rates: Vec<f64>,
     lateness_only: bool,
@@ -43,11 +45,13 @@ struct Args {
 fn strategies(name: &str) -> Option<Vec<WaitStrategy>> {
     let spin = WaitStrategy::SleepSpin { margin_ns: WaitStrategy::DEFAULT_MARGIN_NS };
     let slices = WaitStrategy::Slices { slice_ns: WaitStrategy::DEFAULT_SLICE_NS };
+    let slices_spin = WaitStrategy::default();
     Some(match name {
-        "all" => vec![WaitStrategy::Sleep, spin, slices],
+        "all" => vec![WaitStrategy::Sleep, spin, slices, slices_spin],
         "sleep" => vec![WaitStrategy::Sleep],
         "sleep-spin" => vec![spin],
         "slices" => vec![slices],
+        "slices-spin" => vec![slices_spin],
         _ => return None,
     })
 }
@@ -58,7 +62,7 @@ fn args() -> Args {
         fifo: false,
         quick: false,
         waits: strategies("all").unwrap(),
-        margin_ns: WaitStrategy::DEFAULT_MARGIN_NS,
+        margin_ns: None,
         slice_ns: WaitStrategy::DEFAULT_SLICE_NS,
         rates: vec![1000.0, 10_000.0],
         lateness_only: false,
@@ -70,7 +74,7 @@ fn args() -> Args {
             "--fifo" => a.fifo = true,
             "--quick" => a.quick = true,
             "--lateness-only" => a.lateness_only = true,
-            "--margin-us" => a.margin_ns = it.next().and_then(|v| v.parse::<u64>().ok()).unwrap_or(200) * 1000,
+            "--margin-us" => a.margin_ns = it.next().and_then(|v| v.parse::<u64>().ok()).map(|m| m * 1000),
             "--slice-us" => a.slice_ns = it.next().and_then(|v| v.parse::<u64>().ok()).unwrap_or(100) * 1000,
             "--rates" => {
                 a.rates = it.next().unwrap_or_default().split(',').filter_map(|r| r.parse().ok()).collect();
@@ -78,13 +82,13 @@ fn args() -> Args {
             "--wait" => {
                 let w = it.next().unwrap_or_default();
                 a.waits = strategies(&w).unwrap_or_else(|| {
-                    eprintln!("--wait: expected sleep | sleep-spin | slices | all, got \"{w}\"");
+                    eprintln!("--wait: expected sleep | sleep-spin | slices | slices-spin | all, got \"{w}\"");
                     std::process::exit(2);
                 });
             }
             "-h" | "--help" => {
                 println!(
-                    "bench_plant [--ticks N] [--fifo] [--quick] [--wait sleep|sleep-spin|slices|all] [--lateness-only]"
+                    "bench_plant [--ticks N] [--fifo] [--quick] [--wait sleep|sleep-spin|slices|slices-spin|all] [--lateness-only]"
                 );
                 std::process::exit(0);
             }
@@ -229,8 +233,13 @@ fn lateness_table(a: &Args) {
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for &wait in &a.waits {
         let wait = match wait {
-            WaitStrategy::SleepSpin { .. } => WaitStrategy::SleepSpin { margin_ns: a.margin_ns },
+            WaitStrategy::SleepSpin { margin_ns } => {
+                WaitStrategy::SleepSpin { margin_ns: a.margin_ns.unwrap_or(margin_ns) }
+            }
             WaitStrategy::Slices { .. } => WaitStrategy::Slices { slice_ns: a.slice_ns },
+            WaitStrategy::SlicesSpin { margin_ns, .. } => {
+                WaitStrategy::SlicesSpin { slice_ns: a.slice_ns, margin_ns: a.margin_ns.unwrap_or(margin_ns) }
+            }
             w => w,
         };
         for &rate in &a.rates {
@@ -242,6 +251,10 @@ fn lateness_table(a: &Args) {
                 WaitStrategy::Sleep => "sleep".to_string(),
                 WaitStrategy::SleepSpin { margin_ns } => format!("sleep-spin {} µs", margin_ns / 1000),
                 WaitStrategy::Slices { slice_ns } => format!("slices {} µs", slice_ns / 1000),
+                WaitStrategy::SlicesSpin { slice_ns, .. } => {
+                    let period_ns = (1e9 / rate).round() as u64;
+                    format!("slices {} µs + spin {} µs", slice_ns / 1000, wait.spin_margin_ns(period_ns) / 1000)
+                }
             };
             println!(
                 "| {name} | {} kHz | {} | {} | {} | {} | {} | {} | {} ({:.3} %) | {} | {} | {} / {} | {cpu:.1} |",

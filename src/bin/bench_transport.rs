@@ -464,6 +464,7 @@ fn main() -> Result<()> {
     println!("bare echo of the same middleware. The lockstep runtime is woken on arrival: its real-time");
     println!("thread blocks on the iceoryx2 command event's listener, and zenoh's subscriber callback rings a");
     println!("doorbell that notifies the same event (one wake-up either way), with a 1 ms bounded wait as the");
-    println!("fallback.");
+    println!("fallback. In lockstep the real-time thread puts the zenoh state itself (no hand-off to the");
+    println!("I/O thread), so the plant path has one thread wake-up more than the bare echo, not two.");
     Ok(())
 }

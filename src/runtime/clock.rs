@@ -74,6 +74,7 @@ struct MockInner {
     per_read: AtomicU64,
     overshoot: AtomicU64,
     one_shot: AtomicU64,
+    spin_stall: AtomicU64,
 }
 
 /// A manually driven clock for tests. Cloning shares the same time.
@@ -82,6 +83,9 @@ struct MockInner {
 ///   the thread (so busy loops on a mock clock do not starve a peer thread).
 /// * `set_per_read_advance(d)`: every `now_ns()` read advances time by `d` (models compute time).
 /// * `delay_next_sleep(d)`: the next sleep wakes `d` late (models a preemption / stall).
+/// * `spin_until_ns(t)` jumps time to `max(now, t)` exactly (a spin has no wake-up error);
+///   `stall_next_spin(d)`: the next spin loses its CPU for `d` (ends `d` late, gap `d`: a host
+///   stall).
 #[derive(Debug, Clone, Default)]
 pub struct MockClock {
     inner: Arc<MockInner>,
@@ -108,6 +112,9 @@ impl MockClock {
     pub fn delay_next_sleep(&self, d_ns: u64) {
         self.inner.one_shot.store(d_ns, Ordering::SeqCst);
     }
+    pub fn stall_next_spin(&self, d_ns: u64) {
+        self.inner.spin_stall.store(d_ns, Ordering::SeqCst);
+    }
     /// Current time without the per-read advance.
     pub fn peek_ns(&self) -> u64 {
         self.inner.now.load(Ordering::SeqCst)
@@ -125,6 +132,14 @@ impl Clock for MockClock {
         let now = self.inner.now.load(Ordering::SeqCst);
         self.inner.now.store(now.max(t_ns) + extra, Ordering::SeqCst);
         std::thread::yield_now();
+    }
+
+    fn spin_until_ns(&self, t_ns: u64) -> u64 {
+        let stall = self.inner.spin_stall.swap(0, Ordering::SeqCst);
+        let now = self.inner.now.load(Ordering::SeqCst);
+        self.inner.now.store(now.max(t_ns) + stall, Ordering::SeqCst);
+        std::thread::yield_now();
+        stall
     }
 }
 

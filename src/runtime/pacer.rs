@@ -13,9 +13,12 @@
 //!   waiting);
 //! * [`WaitStrategy::SleepSpin`]: sleep to `margin` before the deadline, then spin on the
 //!   clock (the CPU is busy for about `margin` per tick plus the sleep's own lateness);
-//! * [`WaitStrategy::Slices`]: absolute sleeps of at most `slice` each until the deadline.
+//! * [`WaitStrategy::Slices`]: absolute sleeps of at most `slice` each until the deadline;
+//! * [`WaitStrategy::SlicesSpin`]: slices to `margin` before the deadline, then spin (the short
+//!   sleeps of `Slices` wake on time far more often than one long one, and the spin absorbs what
+//!   lateness the last slice still has, at the CPU cost of the margin).
 //!
-//! **Host stalls.** Under `SleepSpin`, a tick whose thread was awake and spinning before its
+//! **Host stalls.** Under `SleepSpin` and `SlicesSpin`, a tick whose thread was awake and spinning before its
 //! deadline but still wakes late lost its CPU while running: no wait strategy can hide that. Such
 //! a tick is flagged [`Tick::host_stall`] (the longest gap between two clock reads of the spin is
 //! above [`HOST_STALL_GAP_NS`]), and counted apart from the misses a strategy could avoid.
@@ -36,30 +39,65 @@ pub enum WaitStrategy {
     SleepSpin { margin_ns: u64 },
     /// Absolute sleeps of at most `slice_ns` until the deadline.
     Slices { slice_ns: u64 },
+    /// Absolute sleeps of at most `slice_ns` until `margin_ns` before the deadline, then spin.
+    /// The spin covers at most a quarter of the period ([`WaitStrategy::spin_margin_ns`]): this
+    /// is the cheap strategy; a spin of a whole period is `SleepSpin` with that margin.
+    SlicesSpin { slice_ns: u64, margin_ns: u64 },
 }
 
 impl WaitStrategy {
     /// Default `SleepSpin` margin, ns.
     pub const DEFAULT_MARGIN_NS: u64 = 200_000;
-    /// Default `Slices` slice, ns.
+    /// Default `SlicesSpin` margin, ns (at most a quarter of the period is spun).
+    pub const DEFAULT_SLICES_SPIN_MARGIN_NS: u64 = 100_000;
+    /// Default `Slices` and `SlicesSpin` slice, ns.
     pub const DEFAULT_SLICE_NS: u64 = 100_000;
 
-    /// The configuration name: `sleep`, `sleep-spin`, `slices`.
+    /// The spin margin used at `period_ns`: `SleepSpin`'s as given, `SlicesSpin`'s at most a
+    /// quarter of the period, none otherwise.
+    pub fn spin_margin_ns(&self, period_ns: u64) -> u64 {
+        match *self {
+            WaitStrategy::SleepSpin { margin_ns } => margin_ns,
+            WaitStrategy::SlicesSpin { margin_ns, .. } => margin_ns.min(period_ns / 4),
+            _ => 0,
+        }
+    }
+
+    /// The configuration name: `sleep`, `sleep-spin`, `slices`, `slices-spin`.
     pub fn as_str(&self) -> &'static str {
         match self {
             WaitStrategy::Sleep => "sleep",
             WaitStrategy::SleepSpin { .. } => "sleep-spin",
             WaitStrategy::Slices { .. } => "slices",
+            WaitStrategy::SlicesSpin { .. } => "slices-spin",
         }
     }
 }
 
 impl Default for WaitStrategy {
     /// Chosen from the measurements in `docs/pacing.md`: on a virtual machine a whole-period
-    /// sleep wakes late far more often than a short one, and slices cost a fraction of a spin.
+    /// sleep wakes late far more often than a short one, so the thread sleeps in 100 µs slices,
+    /// and a spin over the last 100 µs (a quarter of the period at 10 kHz) absorbs what lateness
+    /// the last slice has.
     fn default() -> Self {
-        WaitStrategy::Slices { slice_ns: Self::DEFAULT_SLICE_NS }
+        WaitStrategy::SlicesSpin { slice_ns: Self::DEFAULT_SLICE_NS, margin_ns: Self::DEFAULT_SLICES_SPIN_MARGIN_NS }
     }
+}
+
+/// Absolute sleeps of at most `slice_ns` from `now` until `until`.
+fn sleep_slices<C: Clock + ?Sized>(clock: &C, now: u64, until: u64, slice_ns: u64) {
+    let mut t = now;
+    while t < until {
+        clock.sleep_until_ns(until.min(t.saturating_add(slice_ns.max(1))));
+        t = clock.now_ns();
+    }
+}
+
+/// The spin of the spinning strategies: true when the thread, awake before `deadline`, lost its
+/// CPU while spinning (a host stall).
+fn spin_to<C: Clock + ?Sized>(clock: &C, deadline: u64) -> bool {
+    // Awake before the deadline: lateness beyond here is a stall while running.
+    clock.now_ns() < deadline && clock.spin_until_ns(deadline) > HOST_STALL_GAP_NS
 }
 
 /// What to do when the loop wakes one or more whole periods late (a deadline miss).
@@ -172,17 +210,13 @@ impl Pacer {
                     if now < spin_from {
                         clock.sleep_until_ns(spin_from);
                     }
-                    // Awake before the deadline: lateness beyond here is a stall while running.
-                    if clock.now_ns() < deadline {
-                        host_stall = clock.spin_until_ns(deadline) > HOST_STALL_GAP_NS;
-                    }
+                    host_stall = spin_to(clock, deadline);
                 }
-                WaitStrategy::Slices { slice_ns } => {
-                    let mut t = now;
-                    while t < deadline {
-                        clock.sleep_until_ns(deadline.min(t.saturating_add(slice_ns.max(1))));
-                        t = clock.now_ns();
-                    }
+                WaitStrategy::Slices { slice_ns } => sleep_slices(clock, now, deadline, slice_ns),
+                WaitStrategy::SlicesSpin { slice_ns, .. } => {
+                    let margin_ns = self.wait.spin_margin_ns(self.period_ns);
+                    sleep_slices(clock, now, deadline.saturating_sub(margin_ns), slice_ns);
+                    host_stall = spin_to(clock, deadline);
                 }
             }
         }

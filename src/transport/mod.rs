@@ -19,8 +19,10 @@
 //!   `set_initial_condition`), bounded by a timeout so a stopped runtime still answers.
 //! * [`Fanout`]: several adapters behind one set of runtime traits.
 //!
-//! **The real-time thread never blocks on zenoh**: it pushes states into a wait-free SPSC ring
-//! (rtrb) drained by a zenoh I/O thread, and takes commands from a slot with `try_lock`.
+//! **A paced real-time thread never blocks on zenoh**: free-running and batch, it pushes states
+//! into a wait-free SPSC ring (rtrb) drained by a zenoh I/O thread, and it takes commands from a
+//! slot with `try_lock`. In lockstep, which has no wall-clock deadline, it puts the state itself
+//! (one thread wake-up less per step; see [`zenoh`]).
 //! iceoryx2 publishing and polling are non-blocking and happen on the real-time thread itself.
 
 pub mod control;

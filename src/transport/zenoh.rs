@@ -2,10 +2,15 @@
 //!
 //! Threads and who owns what:
 //!
-//! * Real-time thread: [`ZenohStates`] ([`StateSink`]) pushes each state into a wait-free rtrb
-//!   ring and unparks the I/O thread; [`ZenohCommands`] ([`CommandSource`]) takes the newest
-//!   admitted command from a slot with `try_lock`. Neither ever waits for zenoh (a `put` may
-//!   block up to `wait_before_drop` = 1 ms even with `CongestionControl::Drop`).
+//! * Real-time thread: [`ZenohCommands`] ([`CommandSource`]) takes the newest admitted command
+//!   from a slot with `try_lock`. [`ZenohStates`] ([`StateSink`]), free-running and batch:
+//!   pushes each state into a wait-free rtrb ring and unparks the I/O thread, so the real-time
+//!   thread never waits for zenoh (a `put` may block up to `wait_before_drop` = 1 ms even with
+//!   `CongestionControl::Drop`). **Lockstep**: encodes and `put`s the state itself. A lockstep
+//!   plant has no wall-clock deadline (its next step cannot start before the controller has
+//!   answered this state), so the hand-off to the I/O thread bought nothing and cost one more
+//!   thread wake-up per step on the command → state path (measured by `bench_transport`: on a
+//!   2-vCPU VM about as long as the middleware's own round trip).
 //! * I/O thread (`aeroplant-zenoh`): drains the ring, encodes, `put`s on the `state` publisher
 //!   (express, `Priority::RealTime`, `CongestionControl::Drop`), and publishes the Status JSON
 //!   every `status_period`.
@@ -98,12 +103,29 @@ pub struct ZenohStates {
     wire: Arc<Wire>,
     /// A zenoh subscriber matches the state key (see `start`).
     matching: Arc<AtomicBool>,
+    /// Lockstep: the `state` publisher, put from this thread (see the module doc).
+    direct: Option<Arc<StatePublisher>>,
+    /// Lockstep: the protocol State reused for every encode.
+    st: State,
+}
+
+type StatePublisher = zenoh::pubsub::Publisher<'static>;
+
+fn put_state(wire: &Wire, publisher: &StatePublisher, p: &OutgoingState, st: &mut State) {
+    wire.to_state(p, st);
+    if let Ok(b) = encode_state(st) {
+        let _ = publisher.put(ZBytes::from(b)).wait();
+    }
 }
 
 impl StateSink for ZenohStates {
     fn publish(&mut self, s: &OutgoingState) {
         self.wire.note_published(s);
         if !self.matching.load(Ordering::Acquire) {
+            return;
+        }
+        if let Some(p) = &self.direct {
+            put_state(&self.wire, p, s, &mut self.st);
             return;
         }
         if self.tx.push(*s).is_err() {
@@ -147,14 +169,16 @@ pub fn start(
     let session = zenoh::open(config).wait().map_err(zerr)?;
     let keys = wire.keys.clone();
 
-    let state_pub = session
-        .declare_publisher(keys.state.clone())
-        .encoding(Encoding::APPLICATION_OCTET_STREAM.with_schema(STATE_SCHEMA))
-        .congestion_control(CongestionControl::Drop)
-        .priority(Priority::RealTime)
-        .express(true)
-        .wait()
-        .map_err(zerr)?;
+    let state_pub: Arc<StatePublisher> = Arc::new(
+        session
+            .declare_publisher(keys.state.clone())
+            .encoding(Encoding::APPLICATION_OCTET_STREAM.with_schema(STATE_SCHEMA))
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::RealTime)
+            .express(true)
+            .wait()
+            .map_err(zerr)?,
+    );
     // Whether any subscriber matches the state key: without one the real-time side neither
     // queues the state nor wakes the I/O thread (on a small machine that wake competes with the
     // co-located iceoryx2 controller for a core). Set by zenoh's matching listener, initialised
@@ -241,13 +265,15 @@ pub fn start(
 
     let (tx, rx) = RingBuffer::<OutgoingState>::new(256);
     let stop = Arc::new(AtomicBool::new(false));
-    let (st, iw) = (stop.clone(), wire.clone());
+    let (st, iw, sp) = (stop.clone(), wire.clone(), state_pub.clone());
     let io = std::thread::Builder::new()
         .name("aeroplant-zenoh".into())
-        .spawn(move || io_loop(rx, state_pub, status_pub, iw, st, status_period))
+        .spawn(move || io_loop(rx, sp, status_pub, iw, st, status_period))
         .map_err(|e| TransportError::Setup(format!("zenoh I/O thread: {e}")))?;
     let io_thread = io.thread().clone();
-    let states = ZenohStates { tx, io: io_thread.clone(), wire, matching };
+    let direct = (wire.mode == crate::runtime::Mode::Lockstep).then_some(state_pub);
+    let st = State { values: Vec::with_capacity(aeroplant_proto::MAX_VALUES), ..State::default() };
+    let states = ZenohStates { tx, io: io_thread.clone(), wire, matching, direct, st };
     let handle = ZenohHandle {
         stop,
         io: Some(io),
@@ -260,7 +286,7 @@ pub fn start(
 
 fn io_loop(
     mut rx: Consumer<OutgoingState>,
-    state_pub: zenoh::pubsub::Publisher<'static>,
+    state_pub: Arc<StatePublisher>,
     status_pub: zenoh::pubsub::Publisher<'static>,
     wire: Arc<Wire>,
     stop: Arc<AtomicBool>,
@@ -271,10 +297,7 @@ fn io_loop(
     loop {
         let stopping = stop.load(Ordering::Acquire);
         while let Ok(p) = rx.pop() {
-            wire.to_state(&p, &mut st);
-            if let Ok(b) = encode_state(&st) {
-                let _ = state_pub.put(ZBytes::from(b)).wait();
-            }
+            put_state(&wire, &state_pub, &p, &mut st);
         }
         let now = Instant::now();
         if now >= next_status || stopping {

@@ -63,6 +63,7 @@ fn shipped_example_config_is_valid_and_builds_a_plant() {
     let c = load_config(&path).unwrap();
     assert_eq!(c.mode, Mode::FreeRunning);
     assert_eq!(c.rate_hz, 1000.0);
+    assert_eq!(c.wait, WaitStrategy::default(), "the example shows the defaults");
     let syn = synthetic_aircraft(2, 1, &["elevator", "aileron"], 1);
     let p = c.build_plant(&syn.model).unwrap();
     assert_eq!(p.dt_s(), 1e-3);
@@ -146,7 +147,8 @@ fn more_validation_cases_inline() {
     assert_eq!(c.model, None);
     assert_eq!(c.watchdog.policy, WatchdogPolicy::ReturnToTrim);
     assert_eq!(c.recording.ring_rows, 8192);
-    assert_eq!(c.wait, WaitStrategy::Slices { slice_ns: 100_000 });
+    assert_eq!(c.wait, WaitStrategy::SlicesSpin { slice_ns: 100_000, margin_ns: 100_000 });
+    assert_eq!(c.wait, WaitStrategy::default());
     assert_eq!(c.mode, Mode::FreeRunning);
     // Wait strategies.
     assert!(err("rate_hz = 10
@@ -174,6 +176,12 @@ sleep_slice_us = 20",
     )
     .unwrap();
     assert_eq!(c.wait, WaitStrategy::Slices { slice_ns: 20_000 });
+    // slices-spin: its own default margin; the spin is at most a quarter of the period.
+    let c = parse_config("rate_hz = 10000\nwait = \"slices-spin\"", "plant.toml", base).unwrap();
+    assert_eq!(c.wait, WaitStrategy::SlicesSpin { slice_ns: 100_000, margin_ns: 100_000 });
+    assert_eq!((c.wait.spin_margin_ns(1_000_000), c.wait.spin_margin_ns(100_000)), (100_000, 25_000));
+    let c = parse_config("rate_hz = 10\nwait = \"slices-spin\"\nspin_margin_us = 30", "plant.toml", base).unwrap();
+    assert_eq!(c.wait, WaitStrategy::SlicesSpin { slice_ns: 100_000, margin_ns: 30_000 });
 }
 
 /// Command-line overrides go through the same validation, named by their flag; the file as

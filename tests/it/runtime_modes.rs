@@ -231,6 +231,7 @@ fn wait_strategies_wake_on_the_grid() {
         WaitStrategy::Sleep,
         WaitStrategy::SleepSpin { margin_ns: 200_000 },
         WaitStrategy::Slices { slice_ns: 300_000 },
+        WaitStrategy::SlicesSpin { slice_ns: 300_000, margin_ns: 200_000 },
     ] {
         let clock = MockClock::new(0);
         let mut p = Pacer::with_wait(period, 0, OverrunPolicy::Skip, wait);
@@ -242,6 +243,38 @@ fn wait_strategies_wake_on_the_grid() {
         let PaceResult::Run(t) = p.wait(&clock) else { panic!() };
         assert!(t.missed >= 1 && !t.host_stall, "{wait:?}: {t:?}");
     }
+}
+
+/// The spin of `slices-spin` absorbs what lateness its slices have (every sleep here wakes
+/// 130 µs late: `slices` is late by that much, `slices-spin` with a 200 µs margin is on time), and
+/// a spin that loses its CPU is a host stall, counted apart.
+#[test]
+fn slices_spin_absorbs_slice_lateness_and_names_host_stalls() {
+    let period = 1_000_000;
+    let late = |wait: WaitStrategy| {
+        let clock = MockClock::new(0);
+        clock.set_sleep_overshoot(130_000);
+        let mut p = Pacer::with_wait(period, 0, OverrunPolicy::Skip, wait);
+        p.wait(&clock);
+        let PaceResult::Run(t) = p.wait(&clock) else { panic!() };
+        (t.lateness_ns, t.host_stall)
+    };
+    assert_eq!(late(WaitStrategy::Slices { slice_ns: 100_000 }), (130_000, false));
+    assert_eq!(late(WaitStrategy::SlicesSpin { slice_ns: 100_000, margin_ns: 200_000 }), (0, false));
+    // A margin shorter than the slices' lateness: the last slice (to 950 µs) wakes at 1080 µs.
+    assert_eq!(late(WaitStrategy::SlicesSpin { slice_ns: 100_000, margin_ns: 50_000 }), (80_000, false));
+
+    let clock = MockClock::new(0);
+    let mut p = Pacer::with_wait(
+        period,
+        0,
+        OverrunPolicy::Skip,
+        WaitStrategy::SlicesSpin { slice_ns: 100_000, margin_ns: 200_000 },
+    );
+    p.wait(&clock);
+    clock.stall_next_spin(1_200_000);
+    let PaceResult::Run(t) = p.wait(&clock) else { panic!() };
+    assert_eq!((t.missed, t.lateness_ns, t.host_stall), (1, 1_200_000, true));
 }
 
 #[test]
