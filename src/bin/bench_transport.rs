@@ -3,7 +3,8 @@
 //! * **Command → state latency** (lockstep `PlantClient::step`: send the command for step k,
 //!   receive the state of step k+1) over iceoryx2 and zenoh, each beside a **bare ping-pong** of
 //!   the same middleware between the same two processes (echo in a callback / on an event), and
-//!   the ratio.
+//!   the ratio. The four paths run one after the other in `--rounds` rounds (fresh processes
+//!   each), pooled; the per-round ratios show how much the host moved between runs.
 //! * **Lockstep steps per second** over each transport (the same runs).
 //! * **CPU of the plant process at 1 kHz free-running** with one subscriber on each transport
 //!   (and each alone, and none), from `/proc/<pid>/stat` (utime + stime) over a fixed window.
@@ -12,7 +13,7 @@
 //! `--child ...`. The model is the bundled male-uav one (assembled and cached on first use).
 //!
 //! ```text
-//! cargo run --release --bin bench_transport [-- --steps 3000 --cpu-secs 5]
+//! cargo run --release --bin bench_transport [-- --steps 5000 --rounds 5 --cpu-secs 5]
 //! ```
 
 use std::io::{BufRead, BufReader, Write};
@@ -223,6 +224,25 @@ struct Lat {
     per_s: f64,
 }
 
+/// Round-trip times of one path, µs, and the wall time they took (pooled over the rounds).
+#[derive(Default)]
+struct Samples {
+    v: Vec<f64>,
+    total: Duration,
+}
+
+impl Samples {
+    fn add(&mut self, (v, total): (Vec<f64>, Duration)) -> f64 {
+        let p50 = summarize(v.clone(), total).p50;
+        self.v.extend(v);
+        self.total += total;
+        p50
+    }
+    fn lat(&self) -> Lat {
+        summarize(self.v.clone(), self.total)
+    }
+}
+
 fn summarize(mut v: Vec<f64>, total: Duration) -> Lat {
     v.sort_by(|a, b| a.total_cmp(b));
     let q = |p: f64| v[((v.len() as f64 - 1.0) * p).round() as usize];
@@ -235,7 +255,7 @@ fn summarize(mut v: Vec<f64>, total: Duration) -> Lat {
     }
 }
 
-fn lockstep<T: Transport>(t: T, steps: usize) -> Result<Lat> {
+fn lockstep<T: Transport>(t: T, steps: usize) -> Result<(Vec<f64>, Duration)> {
     let mut c = PlantClient::connect(t, TIMEOUT)?;
     let u = vec![0.0; c.info().surfaces.len()];
     for _ in 0..steps / 10 {
@@ -248,10 +268,10 @@ fn lockstep<T: Transport>(t: T, steps: usize) -> Result<Lat> {
         c.step(&u)?;
         v.push(s.elapsed().as_secs_f64() * 1e6);
     }
-    Ok(summarize(v, t0.elapsed()))
+    Ok((v, t0.elapsed()))
 }
 
-fn zenoh_pingpong(port: u16, n: usize) -> Result<Lat> {
+fn zenoh_pingpong(port: u16, n: usize) -> Result<(Vec<f64>, Duration)> {
     let c = hermetic_config("client", &[], &[format!("tcp/127.0.0.1:{port}")], None)?;
     let s = open_session(c, TIMEOUT)?;
     let pong =
@@ -287,10 +307,10 @@ fn zenoh_pingpong(port: u16, n: usize) -> Result<Lat> {
     let total = t0.elapsed();
     drop((pong, ping));
     aeroplant_proto::client::close_bounded(s, Duration::from_secs(2));
-    Ok(summarize(v, total))
+    Ok((v, total))
 }
 
-fn iox2_pingpong(prefix: &str, n: usize) -> Result<Lat> {
+fn iox2_pingpong(prefix: &str, n: usize) -> Result<(Vec<f64>, Duration)> {
     let node = iox_node(prefix)?;
     let (pubr, notif, sub, listen) = ping_ports(&node, "aeroplant-bench/ping", "aeroplant-bench/pong")?;
     std::thread::sleep(Duration::from_millis(100));
@@ -320,7 +340,7 @@ fn iox2_pingpong(prefix: &str, n: usize) -> Result<Lat> {
             i += 1;
         } // else: the echo was not connected yet; resend
     }
-    Ok(summarize(v, t0.elapsed()))
+    Ok((v, t0.elapsed()))
 }
 
 fn proc_cpu_ticks(pid: u32) -> Result<u64> {
@@ -385,7 +405,8 @@ fn main() -> Result<()> {
             o => bail!("unknown child {o:?}"),
         };
     }
-    let steps: usize = arg(&args, "--steps", 3000);
+    let steps: usize = arg(&args, "--steps", 5000);
+    let rounds: usize = arg(&args, "--rounds", 5usize).max(1);
     let cpu_secs: f64 = arg(&args, "--cpu-secs", 5.0);
     let pid = std::process::id();
     let base = 17000 + (pid % 20000) as u16;
@@ -394,40 +415,60 @@ fn main() -> Result<()> {
     println!();
     println!("machine: {}", aeroplant::bench_util::machine());
     println!("build: {}", if cfg!(debug_assertions) { "debug (use --release for numbers)" } else { "release" });
-    println!("model: bundled male-uav, aeroelastic, 6 elastic modes; plant in a child process; {steps} round trips");
+    println!(
+        "model: bundled male-uav, aeroelastic, 6 elastic modes; plant in a child process; {steps} round trips per path in {rounds} rounds"
+    );
     println!();
 
-    // Latency and lockstep rate over each transport, and the bare ping-pongs.
-    let port = free_port(base);
-    let prefix = format!("iox2b{pid}l_");
-    let id = format!("bench-lock-{pid}");
-    let plant = spawn_child(&["plant", "lockstep", &id, &port.to_string(), &prefix, "zi"]).context("plant child")?;
-    let z = lockstep(ZenohTransport::open(&id, &ZenohOptions::client(&format!("tcp/127.0.0.1:{port}")))?, steps)?;
-    let i = lockstep(
-        Iox2Transport::open(&id, &Iox2Options { prefix: Some(prefix.clone()), ..Default::default() })?,
-        steps,
-    )?;
-    drop(plant);
-    let eport = free_port(port + 1);
-    let zecho = spawn_child(&["zecho", &eport.to_string()])?;
-    let zb = zenoh_pingpong(eport, steps)?;
-    drop(zecho);
-    let eprefix = format!("iox2b{pid}e_");
-    let iecho = spawn_child(&["iecho", &eprefix])?;
-    let ib = iox2_pingpong(&eprefix, steps)?;
-    drop(iecho);
+    // Latency and lockstep rate over each transport, and the bare ping-pongs: `rounds` rounds,
+    // each running the four paths one after the other (each alone on the machine, in fresh
+    // processes), so that a slow spell of the host falls on plant and bare paths alike.
+    let per_round = steps.div_ceil(rounds);
+    let (mut z, mut i, mut zb, mut ib) =
+        (Samples::default(), Samples::default(), Samples::default(), Samples::default());
+    let (mut z_ratios, mut i_ratios) = (Vec::new(), Vec::new());
+    for round in 0..rounds {
+        let port = free_port(base);
+        let prefix = format!("iox2b{pid}l{round}_");
+        let id = format!("bench-lock-{pid}-{round}");
+        let plant =
+            spawn_child(&["plant", "lockstep", &id, &port.to_string(), &prefix, "zi"]).context("plant child")?;
+        let zp50 = z.add(lockstep(
+            ZenohTransport::open(&id, &ZenohOptions::client(&format!("tcp/127.0.0.1:{port}")))?,
+            per_round,
+        )?);
+        let ip50 = i.add(lockstep(
+            Iox2Transport::open(&id, &Iox2Options { prefix: Some(prefix.clone()), ..Default::default() })?,
+            per_round,
+        )?);
+        drop(plant);
+        let eport = free_port(port + 1);
+        let zecho = spawn_child(&["zecho", &eport.to_string()])?;
+        z_ratios.push(zp50 / zb.add(zenoh_pingpong(eport, per_round)?));
+        drop(zecho);
+        let eprefix = format!("iox2b{pid}e{round}_");
+        let iecho = spawn_child(&["iecho", &eprefix])?;
+        i_ratios.push(ip50 / ib.add(iox2_pingpong(&eprefix, per_round)?));
+        drop(iecho);
+    }
+    let (z, i, zb, ib) = (z.lat(), i.lat(), zb.lat(), ib.lat());
+    let range = |r: &[f64]| {
+        let (lo, hi) = r.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+        format!("{lo:.1}–{hi:.1}×")
+    };
 
     println!("## command → state latency (lockstep step round trip), µs");
     println!();
-    println!("| path | p50 | p90 | p99 | max | ratio p50 vs bare |");
-    println!("|---|---|---|---|---|---|");
-    let row = |name: &str, l: &Lat, bare: Option<&Lat>| {
-        let r = bare.map_or("—".to_string(), |b| format!("{:.1}×", l.p50 / b.p50));
-        println!("| {name} | {:.1} | {:.1} | {:.1} | {:.0} | {r} |", l.p50, l.p90, l.p99, l.max);
+    println!("| path | p50 | p90 | p99 | max | ratio p50 vs bare | ratio per round ({rounds}) |");
+    println!("|---|---|---|---|---|---|---|");
+    let row = |name: &str, l: &Lat, bare: Option<(&Lat, &[f64])>| {
+        let (r, rr) =
+            bare.map_or(("—".to_string(), "—".to_string()), |(b, r)| (format!("{:.1}×", l.p50 / b.p50), range(r)));
+        println!("| {name} | {:.1} | {:.1} | {:.1} | {:.0} | {r} | {rr} |", l.p50, l.p90, l.p99, l.max);
     };
-    row("iceoryx2: plant lockstep step", &i, Some(&ib));
+    row("iceoryx2: plant lockstep step", &i, Some((&ib, &i_ratios)));
     row("iceoryx2: bare ping-pong (event-driven echo)", &ib, None);
-    row("zenoh: plant lockstep step", &z, Some(&zb));
+    row("zenoh: plant lockstep step", &z, Some((&zb, &z_ratios)));
     row("zenoh: bare ping-pong (callback echo)", &zb, None);
     println!();
     println!("## lockstep steps per second (one controller, back to back)");

@@ -250,10 +250,19 @@ impl Wire {
         out.values[..n].copy_from_slice(&s.values[..n]);
     }
 
-    /// Stores the runtime's latest status (non-blocking: skipped if the lock is busy; the next
-    /// one lands).
+    /// Stores the runtime's latest status. Free-running and batch: non-blocking, skipped if a
+    /// reader holds the lock right now (the next one, a few ticks later, lands). Lockstep:
+    /// waits for the lock (a reader holds it only to copy the status out), so a status is never
+    /// lost: the runtime stores it before it publishes the step's state, and a controller that
+    /// asks for the status once that state arrived must see that step's counters. A lockstep plant
+    /// has no wall-clock deadline to protect; a skipped store there left the previous step's
+    /// counters in place until the next step, which after a controller's last step never comes.
     pub fn store_status(&self, s: &RuntimeStatus) {
-        if let Ok(mut g) = self.status.try_lock() {
+        let slot = match self.mode {
+            Mode::Lockstep => self.status.lock().ok(),
+            _ => self.status.try_lock().ok(),
+        };
+        if let Some(mut g) = slot {
             *g = Some(*s);
         }
     }
@@ -400,5 +409,40 @@ impl StateSink for FanoutStates<'_> {
         for k in self.0.iter_mut() {
             k.publish_status(s);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+
+    /// In lockstep a stored status is the one read next, however busy its readers are (a reader
+    /// copying the status out while the runtime stores must delay the store, not drop it).
+    #[test]
+    fn lockstep_status_store_is_never_skipped_while_read() {
+        use crate::plant::{synthetic::synthetic_aircraft, ActuatorSpec, PlantOptions};
+        let syn = synthetic_aircraft(1, 0, &["elevator"], 1);
+        let plant = DiscretePlant::new(&syn.model, &[ActuatorSpec::default()], PlantOptions::new(1e-3)).unwrap();
+        let keys = PlantKeys::new("wire-test").unwrap();
+        let wire = Arc::new(Wire::new(keys, &plant, Mode::Lockstep, "0").unwrap());
+        let stop = Arc::new(AtomicBool::new(false));
+        let readers: Vec<_> = (0..2)
+            .map(|_| {
+                let (w, s) = (wire.clone(), stop.clone());
+                std::thread::spawn(move || {
+                    while !s.load(Ordering::Relaxed) {
+                        std::hint::black_box(w.status());
+                    }
+                })
+            })
+            .collect();
+        for k in 1..=20_000u64 {
+            wire.store_status(&RuntimeStatus { step_index: k, ..Default::default() });
+            assert_eq!(wire.status().map(|s| s.step_index), Some(k), "the status of step {k} was dropped");
+        }
+        stop.store(true, Ordering::Relaxed);
+        readers.into_iter().for_each(|r| r.join().unwrap());
     }
 }
