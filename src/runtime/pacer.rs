@@ -18,10 +18,11 @@
 //!   sleeps of `Slices` wake on time far more often than one long one, and the spin absorbs what
 //!   lateness the last slice still has, at the CPU cost of the margin).
 //!
-//! **Host stalls.** Under `SleepSpin` and `SlicesSpin`, a tick whose thread was awake and spinning before its
-//! deadline but still wakes late lost its CPU while running: no wait strategy can hide that. Such
-//! a tick is flagged [`Tick::host_stall`] (the longest gap between two clock reads of the spin is
-//! above [`HOST_STALL_GAP_NS`]), and counted apart from the misses a strategy could avoid.
+//! **Host stalls.** Under `SleepSpin` and `SlicesSpin`, a tick whose thread was awake and
+//! spinning before its deadline but still wakes late lost its CPU while running: no wait strategy
+//! can hide that. Such a tick is flagged [`Tick::host_stall`] (the longest gap between two clock
+//! reads of the spin is above [`HOST_STALL_GAP_NS`]), and counted apart from the misses a
+//! strategy could avoid.
 
 use super::clock::Clock;
 

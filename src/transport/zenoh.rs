@@ -9,8 +9,8 @@
 //!   `CongestionControl::Drop`). **Lockstep**: encodes and `put`s the state itself. A lockstep
 //!   plant has no wall-clock deadline (its next step cannot start before the controller has
 //!   answered this state), so the hand-off to the I/O thread bought nothing and cost one more
-//!   thread wake-up per step on the command → state path (measured by `bench_transport`: on a
-//!   2-vCPU VM about as long as the middleware's own round trip).
+//!   thread wake-up per step on the command → state path (`docs/lockstep.md` has the
+//!   `bench_transport` numbers before and after).
 //! * I/O thread (`aeroplant-zenoh`): drains the ring, encodes, `put`s on the `state` publisher
 //!   (express, `Priority::RealTime`, `CongestionControl::Drop`), and publishes the Status JSON
 //!   every `status_period`.
@@ -110,6 +110,11 @@ pub struct ZenohStates {
 }
 
 type StatePublisher = zenoh::pubsub::Publisher<'static>;
+
+/// A protocol State whose values never reallocate (reused for every encode).
+fn state_buffer() -> State {
+    State { values: Vec::with_capacity(aeroplant_proto::MAX_VALUES), ..State::default() }
+}
 
 fn put_state(wire: &Wire, publisher: &StatePublisher, p: &OutgoingState, st: &mut State) {
     wire.to_state(p, st);
@@ -272,7 +277,7 @@ pub fn start(
         .map_err(|e| TransportError::Setup(format!("zenoh I/O thread: {e}")))?;
     let io_thread = io.thread().clone();
     let direct = (wire.mode == crate::runtime::Mode::Lockstep).then_some(state_pub);
-    let st = State { values: Vec::with_capacity(aeroplant_proto::MAX_VALUES), ..State::default() };
+    let st = state_buffer();
     let states = ZenohStates { tx, io: io_thread.clone(), wire, matching, direct, st };
     let handle = ZenohHandle {
         stop,
@@ -292,7 +297,7 @@ fn io_loop(
     stop: Arc<AtomicBool>,
     status_period: Duration,
 ) {
-    let mut st = State { values: Vec::with_capacity(aeroplant_proto::MAX_VALUES), ..State::default() };
+    let mut st = state_buffer();
     let mut next_status = Instant::now();
     loop {
         let stopping = stop.load(Ordering::Acquire);
