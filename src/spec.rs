@@ -94,7 +94,10 @@ pub struct ModelOptions {
 /// Validated options with every default filled in.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelSpec {
+    /// The scenario asked for, or `flight-dynamics`; use [`ModelSpec::scenario_for`] with a case.
     pub scenario: Scenario,
+    /// Whether `--scenario` was given (else the case decides, see [`ModelSpec::scenario_for`]).
+    pub scenario_given: bool,
     pub elastic: ElasticSelection,
     pub fit: FitOptions,
     /// None: `fit` exactly (manual).
@@ -221,6 +224,7 @@ impl ModelOptions {
         };
         Ok(ModelSpec {
             scenario,
+            scenario_given: self.scenario.is_some(),
             elastic,
             fit,
             physics,
@@ -250,6 +254,19 @@ pub fn load(dir: &Path) -> Result<Loaded, SpecError> {
 }
 
 impl ModelSpec {
+    /// The scenario for `case`: the one asked for; by default `flight-dynamics`, except for a case
+    /// without rigid-body modes (a wind-tunnel typical section, a clamped wing), whose only
+    /// meaningful model is the elastic one: `aeroelastic`.
+    pub fn scenario_for(&self, case: &Case) -> Scenario {
+        let elastic_only =
+            !case.modes.is_empty() && case.modes.iter().all(|m| m.kind == crate::model::ModeKind::Elastic);
+        if !self.scenario_given && elastic_only {
+            Scenario::Aeroelastic
+        } else {
+            self.scenario
+        }
+    }
+
     /// Index of the Mach set in the case's tables.
     pub fn mach_index(&self, mats: &CaseMatrices) -> Result<usize, SpecError> {
         match &self.mach_set {
@@ -430,7 +447,7 @@ pub fn prepare_gated(
 
 /// [`build_with`] at the spec's own scenario and mode selection.
 pub fn build(l: &Loaded, spec: &ModelSpec) -> Result<Built, SpecError> {
-    build_with(l, spec, spec.scenario, spec.elastic.clone())
+    build_with(l, spec, spec.scenario_for(&l.case), spec.elastic.clone())
 }
 
 /// The model artifact of a build (provenance: case, fit choices, gate figures).

@@ -16,7 +16,7 @@ use crate::unified::{aeroelastic, Scenario};
 /// Everything `analyze` reports, as JSON.
 pub fn analyze_json(case_dir: &Path, args: &ModelArgs) -> Result<Value> {
     let loaded = model_args::load(case_dir)?;
-    let scenario = args.scenario()?;
+    let scenario = args.spec()?.scenario_for(&loaded.case);
     let built = model_args::assemble(&loaded, args)?;
     let res = &built.result;
     let case = &loaded.case;

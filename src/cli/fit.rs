@@ -15,7 +15,7 @@ pub fn fit_case(case_dir: &Path, args: &ModelArgs) -> Result<(Prepared, Vec<Stri
     let l = model_args::load(case_dir)?;
     let Some(mats) = &l.matrices else { bail!("case '{}' has no aero tables to fit", l.case.name) };
     let spec = args.spec()?;
-    let opts = spec.assembly_options(mats, spec.scenario, spec.elastic.clone())?;
+    let opts = spec.assembly_options(mats, spec.scenario_for(&l.case), spec.elastic.clone())?;
     let prep = aeroelastic::prepare(&l.case, mats, &opts)?;
     let rows: Vec<String> = prep.mode_idx.iter().map(|&i| l.case.modes[i].name.clone()).collect();
     let mut cols = rows.clone();

@@ -193,6 +193,16 @@ pub fn run_sweep(args: &FlutterArgs) -> Result<(FlutterResult, Value)> {
         };
         r.warnings.extend(prep.physics.iter().flat_map(|p| p.notes.clone()));
         r.warnings.extend(gate.iter().flat_map(|g| g.warnings.clone()));
+        // The fit's error where each crossing sits: k = ωb/V, the table read linearly in k.
+        let b = case.reference.b_semichord;
+        setup["fit_error_at_crossings"] = json!(r
+            .crossings
+            .iter()
+            .map(|c| {
+                let k = 2.0 * std::f64::consts::PI * c.frequency_hz * b / c.speed;
+                json!({"mode": c.mode, "k": k, "error": crate::rfa::k_error_interpolated(&prep.table, &prep.rfa, k)})
+            })
+            .collect::<Vec<_>>());
         r
     };
     pb.finish_and_clear();
@@ -305,6 +315,15 @@ pub fn text(res: &FlutterResult, setup: &Value) -> String {
                 c.density,
                 c.dynamic_pressure,
                 c.frequency_hz
+            );
+        }
+        for e in setup["fit_error_at_crossings"].as_array().into_iter().flatten() {
+            let err = e["error"].as_f64().map_or("- (outside the table)".to_string(), |x| format!("{x:.3e}"));
+            let _ = writeln!(
+                s,
+                "  fit error at the crossing of {} (k = {:.4}): {err} (|Q_fit - Q_table|_F / |Q_table|_F, table linear in k)",
+                e["mode"].as_str().unwrap_or("?"),
+                e["k"].as_f64().unwrap_or(f64::NAN)
             );
         }
     }

@@ -112,10 +112,6 @@ impl ModelArgs {
         Ok(self.options().validate()?)
     }
 
-    pub fn scenario(&self) -> Result<Scenario> {
-        Ok(self.spec()?.scenario)
-    }
-
     pub fn elastic(&self) -> Result<ElasticSelection> {
         Ok(self.spec()?.elastic)
     }

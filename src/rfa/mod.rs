@@ -78,7 +78,7 @@ mod table;
 
 pub use added::{fit_added_columns, AddedColumns};
 pub use lagopt::{fit_optimised_lags, LagOptimisation, LagOptimisationReport};
-pub use report::{argand_series, ArgandSeries, FitReport, WorstEntry};
+pub use report::{argand_series, k_error_interpolated, ArgandSeries, FitReport, WorstEntry};
 pub use table::extrapolate_q0;
 
 use nalgebra::{Complex, DMatrix, DVector};
@@ -389,5 +389,32 @@ mod tests {
         assert!((q[(0, 0)] - want).norm() < 1e-15);
         assert_eq!(rfa.lag_roots(), vec![0.2, 0.7]);
         assert_eq!(rfa.eval(Complex::new(0.0, 0.0)).map(|z| z.re), rfa.a0);
+    }
+
+    #[test]
+    fn interpolated_k_error_is_the_report_at_tabulated_k_and_linear_between() {
+        // Q(ik) = 1 + ik (a single 1x1 entry, linear in k): a lag-free rfa Q(p) = 1 + p fits it
+        // exactly, and the table read linearly in k is exact too; an rfa 1 + 2p is off by k.
+        let k = vec![0.0, 0.5, 1.0];
+        let q = k.iter().map(|&k| DMatrix::from_element(1, 1, Complex::new(1.0, k))).collect();
+        let table = GafTable::new(k, q).unwrap();
+        let lin = |a1: f64| Rfa {
+            a0: DMatrix::from_element(1, 1, 1.0),
+            a1: DMatrix::from_element(1, 1, a1),
+            a2: DMatrix::zeros(1, 1),
+            d: DMatrix::zeros(1, 0),
+            r: DVector::zeros(0),
+            e: DMatrix::zeros(0, 1),
+            method: "test".into(),
+        };
+        assert_eq!(k_error_interpolated(&table, &lin(1.0), 0.3), Some(0.0));
+        let e = k_error_interpolated(&table, &lin(2.0), 0.3).unwrap();
+        let want = 0.3 / (1.0f64 + 0.09).sqrt();
+        assert!((e - want).abs() < 1e-15, "{e} vs {want}");
+        // At a tabulated k it is the tabulated error; outside the table there is nothing to compare.
+        let at = k_error_interpolated(&table, &lin(2.0), 1.0).unwrap();
+        assert!((at - 1.0 / 2f64.sqrt()).abs() < 1e-15);
+        assert_eq!(k_error_interpolated(&table, &lin(2.0), 1.5), None);
+        assert_eq!(k_error_interpolated(&table, &lin(2.0), f64::NAN), None);
     }
 }

@@ -257,6 +257,32 @@ impl FitReport {
     }
 }
 
+/// ‖Q_fit(ik) − Q_tab(ik)‖_F / ‖Q_tab(ik)‖_F at a reduced frequency between the tabulated ones,
+/// with the table interpolated linearly in k (Re and Im), as the p-k method on the table reads
+/// it: the fit error where a root actually sits (e.g. at a flutter crossing's k = ωb/V). `None`
+/// outside [k_first, k_last] of the table (no tabulated data to compare with) or when the model
+/// and table sizes differ.
+pub fn k_error_interpolated(table: &GafTable, rfa: &Rfa, k: f64) -> Option<f64> {
+    let (ks, qs) = (&table.k, &table.q);
+    let (first, last) = (*ks.first()?, *ks.last()?);
+    if !(k.is_finite() && k >= first && k <= last) || rfa.n_rows() != table.n_rows() || rfa.n_cols() != table.n_cols() {
+        return None;
+    }
+    let i = ks.partition_point(|&x| x <= k).saturating_sub(1).min(ks.len().saturating_sub(2));
+    let t = if ks.len() > 1 { (k - ks[i]) / (ks[i + 1] - ks[i]) } else { 0.0 };
+    let j = (i + 1).min(ks.len() - 1);
+    let fit = rfa.eval(Complex::new(0.0, k));
+    let (mut dn, mut qn) = (0.0, 0.0);
+    for r in 0..table.n_rows() {
+        for c in 0..table.n_cols() {
+            let q = qs[i][(r, c)] * (1.0 - t) + qs[j][(r, c)] * t;
+            dn += (fit[(r, c)] - q).norm_sqr();
+            qn += q.norm_sqr();
+        }
+    }
+    Some(if qn > 0.0 { (dn / qn).sqrt() } else { dn.sqrt() })
+}
+
 /// (tabulated points, dense fitted curve) of [`argand_series`], each point (Re, Im).
 pub type ArgandSeries = (Vec<(f64, f64)>, Vec<(f64, f64)>);
 

@@ -357,6 +357,13 @@ pub fn select_modes(case: &Case, scenario: Scenario, sel: &ElasticSelection) -> 
             }
         }
     }
+    if idx.is_empty() {
+        return Err(case_err(format!(
+            "scenario '{}' selects no modes: the case has no rigid-body modes{} (use --scenario aeroelastic or quasi-steady-aeroelastic)",
+            scenario.name(),
+            if scenario.has_elastic() { " and no elastic mode was selected" } else { "" }
+        )));
+    }
     Ok(idx)
 }
 

@@ -3,7 +3,8 @@
 //! - state-space flutter speed within 0.5 % and frequency within 1 % of p-k on the tabulated Q,
 //!   for a real NASTRAN QHH run (bah_plane, k to 10), the bundled male-uav model, and
 //!   nondimensional typical sections (R.T. Jones' aerodynamics, exact Theodorsen with k to 2 and
-//!   to 6; elastic-only, g = 0);
+//!   to 6; elastic-only, g = 0), and the Goland cantilever wing (four Rayleigh–Ritz modes, strip
+//!   theory with exact Theodorsen, SI units, elastic-only);
 //! - Jones' aerodynamics are exactly of Roger form with two lags: the default finds them;
 //! - quasi-steady scenarios are the low-frequency expansion: the male-uav phugoid with 1 and 6
 //!   elastic modes stays within a few per cent of the rigid one;
@@ -87,6 +88,25 @@ fn typical_sections_default_state_space_flutter_matches_pk() {
     for case in ["typical_section_jones", "typical_section_theodorsen", "typical_section_theodorsen_k6"] {
         default_matches_pk(&format!("tests/fixtures/cases/{case}"), "0.5:4:36");
     }
+}
+
+/// The Goland wing (`tools/cases/goland_wing.py`): the default state space against p-k, and p-k
+/// against the flutter determinant of the case's own analytic strip-theory Q (the generator's
+/// `--check`: 136.9496 m/s, 70.0176 rad/s; p-k reads the table linearly in k and interpolates
+/// between sweep points 2 m/s apart: 1e-3) and against Goland's published 137.2 m/s and
+/// 70.7 rad/s (his modal solution; the literature quotes 135.6–137.2 m/s and 69.7–70.7 rad/s
+/// for this model, hence 1 % and 1.5 %).
+#[test]
+fn goland_wing_default_state_space_flutter_matches_pk_and_the_literature() {
+    let case = "tests/fixtures/cases/goland_wing";
+    let setup = default_matches_pk(case, "50:200:76");
+    assert_eq!(setup["gate"]["passed"], true, "gate: {}", setup["gate"]);
+    let (pk, _) = sweep(case, "50:200:76", "pk", ModelArgs::default());
+    let (v, f, mode) = flutter(&pk);
+    let omega = 2.0 * std::f64::consts::PI * f;
+    assert_eq!(mode, "elastic:T1");
+    assert!(rel(v, 136.9496) < 1e-3 && rel(omega, 70.0176) < 1e-3, "p-k {v} m/s {omega} rad/s vs the determinant");
+    assert!(rel(v, 137.2) < 0.01 && rel(omega, 70.7) < 0.015, "p-k {v} m/s {omega} rad/s vs Goland 1945");
 }
 
 #[test]

@@ -124,3 +124,33 @@ fn wide_sweep_finds_flutter_then_divergence() {
         assert!(dv[0].0 > fl[0].0, "{case}: divergence before flutter");
     }
 }
+
+/// An elastic-only case (no rigid-body modes, g = 0) is analysed as what it is: by default the
+/// `aeroelastic` scenario, with both elastic roots named; a rigid-only scenario asked for
+/// explicitly has nothing to assemble and is refused with one line naming the case.
+#[test]
+fn analyze_of_an_elastic_only_case_defaults_to_the_aeroelastic_scenario() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = "tests/fixtures/cases/typical_section_jones";
+    let run = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_aeroplant"))
+            .args(["analyze", dir, "--json"])
+            .args(extra)
+            .current_dir(root)
+            .output()
+            .expect("run aeroplant")
+    };
+    let out = run(&[]);
+    assert!(out.status.success(), "analyze {dir}: {}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).expect("analyze --json output");
+    assert_eq!(v["scenario"], "aeroelastic");
+    let names: Vec<&str> = v["eigenvalues"].as_array().unwrap().iter().filter_map(|r| r["mode"].as_str()).collect();
+    for want in ["elastic:h", "elastic:theta"] {
+        assert!(names.contains(&want), "{want} among the named roots {names:?}");
+    }
+    let out = run(&["--scenario", "flight-dynamics"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
+    assert!(err.contains("typical_section_jones") && err.contains("selects no modes"), "{err}");
+}
