@@ -118,7 +118,8 @@ fn main() {
 
 /// Plant step cost (aeroelastic, 6 elastic modes, 1 kHz): without gust inputs and sensors (the
 /// baseline of this run), with the four sensors, and with gusts + sensors flying through Dryden
-/// turbulence (the gust input sampled every step). Minimum over 5 repeats of 20 000 steps.
+/// and von Kármán turbulence (the gust input sampled every step; the von Kármán filters have 9–10
+/// states per axis against Dryden's 1–2). Minimum over 5 repeats of 20 000 steps.
 fn step_cost(case_dir: &Path) {
     use aeroplant::plant::{ActuatorSpec, DiscretePlant, GustInput, PlantOptions};
     let spec = aeroplant::spec::ModelOptions {
@@ -169,20 +170,25 @@ fn step_cost(case_dir: &Path) {
     let mut p0 = mk(&plain);
     let mut p1 = mk(&full);
     let v = full.trim.v_m_s;
-    let tspec = aeroplant::disturbance::parse_turbulence_spec("dryden:level=moderate,alt=300,seed=1", v).expect("spec");
-    let d = aeroplant::disturbance::Disturbances::new(
-        v,
-        Some(aeroplant::disturbance::Turbulence::new(tspec, dt).expect("turbulence")),
-    )
-    .expect("disturbances");
-    let mut g = GustInput::new(d, p1.gusts(), dt).expect("gust input");
+    let gust_input = |form: &str| {
+        let tspec = aeroplant::disturbance::parse_turbulence_spec(&format!("{form}:level=moderate,alt=300,seed=1"), v)
+            .expect("spec");
+        let d = aeroplant::disturbance::Disturbances::new(
+            v,
+            Some(aeroplant::disturbance::Turbulence::new(tspec, dt).expect("turbulence")),
+        )
+        .expect("disturbances");
+        GustInput::new(d, p1.gusts(), dt).expect("gust input")
+    };
+    let (mut g, mut gk) = (gust_input("dryden"), gust_input("vonkarman"));
     // Interleaved rounds, minimum per variant: the figures of one variant are not taken at a
     // different moment of the shared machine than the others'.
-    let (mut t0, mut t1, mut t2) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    let (mut t0, mut t1, mut t2, mut t3) = (f64::INFINITY, f64::INFINITY, f64::INFINITY, f64::INFINITY);
     for _ in 0..4 {
         t0 = t0.min(run(&mut p0, None));
         t1 = t1.min(run(&mut p1, None));
         t2 = t2.min(run(&mut p1, Some(&mut g)));
+        t3 = t3.min(run(&mut p1, Some(&mut gk)));
     }
     let row = |what: &str, p: &DiscretePlant, t: f64| {
         println!(
@@ -196,4 +202,5 @@ fn step_cost(case_dir: &Path) {
     row("no gust inputs, no sensors (baseline)", &p0, t0);
     row("4 sensors, gust inputs at rest", &p1, t1);
     row("4 sensors, Dryden turbulence through the gust inputs", &p1, t2);
+    row("4 sensors, von Kármán turbulence through the gust inputs", &p1, t3);
 }

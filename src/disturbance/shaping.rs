@@ -25,63 +25,70 @@
 //! # Von Kármán
 //! Φ_u(Ω) = σ_u² (2 L_u/π) / (1 + (1.339 L_u Ω)²)^(5/6),
 //! Φ_v,w(Ω) = σ² (L/π) (1 + (8/3)(1.339 L Ω)²) / (1 + (1.339 L Ω)²)^(11/6).
-//! Irrational; realised with the published rational approximation used by MATLAB's Aerospace
-//! Blockset "Von Karman Wind Turbulence Model (Continuous)", of the family with an Ω^(−2) roll-off
-//! of Campbell (AIAA Journal 24(1), 1986):
-//! H_u(s) = σ_u √(2 L_u/(π V)) (1 + 0.25 T s) / (1 + 1.357 T s + 0.1987 T² s²),
-//! H_v,w(s) = σ √(L/(π V)) (1 + 2.7478 T s + 0.3398 T² s²)
-//!            / (1 + 2.9958 T s + 1.9754 T² s² + 0.1539 T³ s³).
-//! Measured against the exact spectrum ([`spectrum_fit`], recomputed by this module's tests):
+//! With y = 1.339 L Ω both are one irrational factor times rational ones:
+//! Φ_u ∝ |F(iy)|², Φ_v,w ∝ |1 + i√(8/3) y|² / |1 + iy|² · |F(iy)|², F(s) = (1 + s)^(−5/6).
+//! F is realised by a cascade of first-order lead–lag sections (a recursive pole–zero
+//! approximation of a fractional power, Oustaloup's construction), with the pole and zero positions
+//! then optimised for the smallest worst PSD error:
+//! F(s) ≈ Π_{k=1}^{8} (1 + s/z_k)/(1 + s/p_k) · 1/(1 + s/p_9),
+//! p = 1.07777, 3.6896, 17.4754, 82.1766, 390.146, 1879.54, 9079.18, 44160.6, 239408,
+//! z = 2.87454, 13.4664, 63.5444, 300.454, 1445.89, 6981.73, 33879.5, 175260 (in y).
+//! Between consecutive pole–zero pairs the slope averages −5/3 in the PSD, so the filter follows
+//! the exact Ω^(−5/3) roll-off across five decades above the knee; above y ≈ 2·10⁵ it falls as
+//! Ω^(−2). Measured against the exact spectrum ([`spectrum_fit`], recomputed by this module's tests):
 //!
-//! | axis | max PSD error, 0.01 ≤ LΩ ≤ 10 | max PSD error, 0.01 ≤ LΩ ≤ 100 | variance ratio |
-//! |------|-------------------------------|--------------------------------|----------------|
-//! | u    | −3.30 % (at LΩ ≈ 2.52)        | −44.6 % (at LΩ = 100)          | 0.96871        |
-//! | v, w | −4.51 % (at LΩ ≈ 5.63)        | −36.3 % (at LΩ = 100)          | 0.96234        |
+//! | axis | states | max PSD error, 0.001 ≤ LΩ ≤ 10⁵ | variance ratio |
+//! |------|--------|--------------------------------|----------------|
+//! | u    | 9      | +0.390 % (at LΩ ≈ 3.47)        | 1.00056        |
+//! | v, w | 10     | +0.390 % (at LΩ ≈ 3.47)        | 1.00028        |
 //!
-//! The large error at high LΩ is intrinsic to any rational filter: the exact spectra fall as
-//! Ω^(−5/3), a rational one as an integer power (here Ω^(−2)). The exact von Kármán spectrum with
-//! the rounded constant 1.339 itself integrates to 0.99999 σ².
+//! LΩ = 10⁵ is far above any sampled band in use: at the 1 kHz plant rate, V = 50 m/s and the
+//! smallest MIL-F-8785C scale length of interest (L ≈ 30 m near the ground) the Nyquist frequency
+//! is at LΩ ≈ 1900. The three-state published approximation (MATLAB's Aerospace Blockset,
+//! Campbell's Ω^(−2) family) is within 4.5 % only up to LΩ ≈ 10 and 36 % off at LΩ = 100, which is
+//! where the structural modes of a small aircraft sit (a 3 Hz mode at 50 m/s and L = 533 m is
+//! LΩ ≈ 200): too coarse for aeroservoelastic work. The exact von Kármán spectrum with the rounded
+//! constant 1.339 itself integrates to 0.99999 σ².
+//!
+//! # Realisation
+//! Every filter is gain × a cascade of sections (1 + s̃/z)/(1 + s̃/p) in s̃ = T s, T = L/V, a
+//! pure pole being z = ∞. The first section is a pure pole, so the cascade is strictly proper:
+//! no feed-through D, the gust output is C x and the sampled output needs no white-noise term.
+//! Each section is scaled on its own (state = input through 1/(1 + s̃/p)), so the realisation is
+//! well conditioned although the poles span five decades; the exact discretisation
+//! ([`super::vanloan`]) handles the fast poles (their states decorrelate within a step).
 //!
 //! # Relative degree and feed-through
-//! Every filter is strictly proper (no feed-through D), so the gust output is C x and the
-//! sampled output needs no white-noise term. All four have relative degree 1
-//! ([`relative_degree`]): C B ≠ 0, so the derivative of the gust, C A x + C B n, contains the
-//! white noise itself and is not a defined signal; only gust velocities are produced.
+//! Every filter has relative degree 1 ([`relative_degree`]): C B ≠ 0, so the derivative of the
+//! gust, C A x + C B n, contains the white noise itself and is not a defined signal; only gust
+//! velocities are produced.
 
-use nalgebra::{Matrix3, RowVector3, Vector3};
+use nalgebra::{DMatrix, DVector};
 
 use super::{TurbulenceAxis, TurbulenceModel};
 
-/// Number of states of every realised filter (the largest order; lower orders are padded).
-pub const FILTER_STATES: usize = 3;
+/// Largest number of states of a realised filter (the von Kármán v and w filters).
+pub const FILTER_STATES: usize = 10;
+
+/// Largest L·Ω over which [`SpectrumFit::max_psd_error`] is measured.
+pub const L_OMEGA_MAX: f64 = 1e5;
 
 /// How closely a shaping filter reproduces its exact spectrum.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpectrumFit {
-    /// Relative PSD error (filter / exact − 1) of largest magnitude for 0.01 ≤ L·Ω ≤ 10.
-    pub max_psd_error_to_l_omega_10: f64,
-    /// Relative PSD error of largest magnitude for 0.01 ≤ L·Ω ≤ 100.
-    pub max_psd_error_to_l_omega_100: f64,
+    /// Relative PSD error (filter / exact − 1) of largest magnitude for 0.001 ≤ L·Ω ≤ [`L_OMEGA_MAX`].
+    pub max_psd_error: f64,
     /// Variance of the filter output over σ².
     pub variance_ratio: f64,
 }
 
 /// Fit of the von Kármán u filter (computed offline on a 400 001-point log grid and by a
 /// log-spaced trapezoid integral; recomputed by this module's tests).
-pub const VON_KARMAN_U_FIT: SpectrumFit = SpectrumFit {
-    max_psd_error_to_l_omega_10: -0.03298,
-    max_psd_error_to_l_omega_100: -0.4463,
-    variance_ratio: 0.96871,
-};
+pub const VON_KARMAN_U_FIT: SpectrumFit = SpectrumFit { max_psd_error: 0.00390, variance_ratio: 1.00056 };
 /// Fit of the von Kármán v and w filters (same method).
-pub const VON_KARMAN_VW_FIT: SpectrumFit = SpectrumFit {
-    max_psd_error_to_l_omega_10: -0.04509,
-    max_psd_error_to_l_omega_100: -0.3635,
-    variance_ratio: 0.96234,
-};
+pub const VON_KARMAN_VW_FIT: SpectrumFit = SpectrumFit { max_psd_error: 0.00390, variance_ratio: 1.00028 };
 /// The Dryden filters are exact.
-pub const DRYDEN_FIT: SpectrumFit =
-    SpectrumFit { max_psd_error_to_l_omega_10: 0.0, max_psd_error_to_l_omega_100: 0.0, variance_ratio: 1.0 };
+pub const DRYDEN_FIT: SpectrumFit = SpectrumFit { max_psd_error: 0.0, variance_ratio: 1.0 };
 
 /// How well the filter for `model` and `axis` reproduces the exact spectrum.
 pub fn spectrum_fit(model: TurbulenceModel, axis: TurbulenceAxis) -> SpectrumFit {
@@ -92,50 +99,64 @@ pub fn spectrum_fit(model: TurbulenceModel, axis: TurbulenceAxis) -> SpectrumFit
     }
 }
 
-/// Shape of one filter in the normalised variable s̃ = T s: H = σ √(k L/(π V)) N(s̃)/D(s̃).
+/// One section (1 + s̃/zero)/(1 + s̃/pole) in s̃ = T s; `zero` = ∞ for a pure pole.
+#[derive(Debug, Clone, Copy)]
+struct Section {
+    pole: f64,
+    zero: f64,
+}
+
+const fn pole(p: f64) -> Section {
+    Section { pole: p, zero: f64::INFINITY }
+}
+
+/// The von Kármán constant 1.339 and the approximation of F(s) = (1 + s)^(−5/6) in y (module doc).
+const VK_A: f64 = 1.339;
+const VK_POLES: [f64; 8] = [1.07777, 3.6896, 17.4754, 82.1766, 390.146, 1879.54, 9079.18, 44160.6];
+const VK_ZEROS: [f64; 8] = [2.87454, 13.4664, 63.5444, 300.454, 1445.89, 6981.73, 33879.5, 175260.0];
+const VK_LAST_POLE: f64 = 239408.0;
+
+/// Shape of one filter: H = σ √(k L/(π V)) Π sections(s̃), the first section a pure pole.
 struct Shape {
     /// k: 2 for u, 1 for v and w.
     k: f64,
-    /// N(s̃) coefficients, ascending powers.
-    numerator: &'static [f64],
-    /// D(s̃) coefficients, ascending powers, D(0) = 1.
-    denominator: &'static [f64],
+    sections: [Section; FILTER_STATES],
+    order: usize,
 }
 
 const SQRT_3: f64 = 1.732_050_807_568_877_2;
 
 fn shape(model: TurbulenceModel, axis: TurbulenceAxis) -> Shape {
-    match (model, axis) {
-        (TurbulenceModel::Dryden, TurbulenceAxis::U) => Shape { k: 2.0, numerator: &[1.0], denominator: &[1.0, 1.0] },
-        (TurbulenceModel::Dryden, _) => Shape { k: 1.0, numerator: &[1.0, SQRT_3], denominator: &[1.0, 2.0, 1.0] },
-        (TurbulenceModel::VonKarman, TurbulenceAxis::U) => {
-            Shape { k: 2.0, numerator: &[1.0, 0.25], denominator: &[1.0, 1.357, 0.1987] }
+    let mut sections = [pole(1.0); FILTER_STATES];
+    let (k, order) = match (model, axis) {
+        (TurbulenceModel::Dryden, TurbulenceAxis::U) => (2.0, 1),
+        (TurbulenceModel::Dryden, _) => {
+            // (1 + √3 s̃)/(1 + s̃)²
+            sections[1] = Section { pole: 1.0, zero: 1.0 / SQRT_3 };
+            (1.0, 2)
         }
-        (TurbulenceModel::VonKarman, _) => {
-            Shape { k: 1.0, numerator: &[1.0, 2.7478, 0.3398], denominator: &[1.0, 2.9958, 1.9754, 0.1539] }
+        (TurbulenceModel::VonKarman, axis) => {
+            sections[0] = pole(VK_LAST_POLE / VK_A);
+            for i in 0..VK_POLES.len() {
+                sections[1 + i] = Section { pole: VK_POLES[i] / VK_A, zero: VK_ZEROS[i] / VK_A };
+            }
+            let n = 1 + VK_POLES.len();
+            if axis == TurbulenceAxis::U {
+                (2.0, n)
+            } else {
+                // (1 + √(8/3) y)/(1 + y), y = 1.339 s̃
+                sections[n] = Section { pole: 1.0 / VK_A, zero: 1.0 / (VK_A * (8.0f64 / 3.0).sqrt()) };
+                (1.0, n + 1)
+            }
         }
-    }
+    };
+    Shape { k, sections, order }
 }
 
-/// Relative degree (denominator minus numerator degree) of the filter for `model` and `axis`.
+/// Relative degree (poles minus zeros) of the filter for `model` and `axis`.
 pub fn relative_degree(model: TurbulenceModel, axis: TurbulenceAxis) -> usize {
     let s = shape(model, axis);
-    s.denominator.len() - s.numerator.len()
-}
-
-/// |P(i x)|² for the polynomial with ascending coefficients `c`.
-fn abs2_at_imaginary(c: &[f64], x: f64) -> f64 {
-    let (mut re, mut im, mut power) = (0.0, 0.0, 1.0);
-    for (k, ck) in c.iter().enumerate() {
-        match k % 4 {
-            0 => re += ck * power,
-            1 => im += ck * power,
-            2 => re -= ck * power,
-            _ => im -= ck * power,
-        }
-        power *= x;
-    }
-    re * re + im * im
+    s.sections[..s.order].iter().filter(|c| c.zero.is_infinite()).count()
 }
 
 /// Exact one-sided spatial spectrum Φ(Ω), m²/s² per rad/m, of `model` on `axis` at spatial
@@ -175,25 +196,29 @@ pub fn filter_spectrum_m2_s2_per_rad_m(
 ) -> f64 {
     let s = shape(model, axis);
     let x = scale_length_m * omega_rad_m;
-    sigma_m_s * sigma_m_s * s.k * scale_length_m / std::f64::consts::PI * abs2_at_imaginary(s.numerator, x)
-        / abs2_at_imaginary(s.denominator, x)
+    let gain2: f64 = s.sections[..s.order]
+        .iter()
+        .map(|c| (1.0 + (x / c.zero) * (x / c.zero)) / (1.0 + (x / c.pole) * (x / c.pole)))
+        .product();
+    sigma_m_s * sigma_m_s * s.k * scale_length_m / std::f64::consts::PI * gain2
 }
 
-/// State-space realisation (A, B, C) of a shaping filter, padded to [`FILTER_STATES`] states.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// State-space realisation (A, B, C) of a shaping filter: ẋ = A x + B n, y = C x.
+#[derive(Debug, Clone, PartialEq)]
 pub(super) struct Realisation {
-    pub a: Matrix3<f64>,
-    pub b: Vector3<f64>,
-    pub c: RowVector3<f64>,
-    /// Number of states that carry the filter; the rest are decoupled, undriven and unobserved.
+    pub a: DMatrix<f64>,
+    pub b: DVector<f64>,
+    pub c: DVector<f64>,
+    /// Number of states (≤ [`FILTER_STATES`]).
     pub order: usize,
 }
 
-/// Controllable canonical realisation of the filter for `model` on `axis`, in time (s), for
-/// intensity `sigma_m_s`, scale length `scale_length_m` and airspeed `airspeed_m_s` (all
-/// validated by the caller). With s̃ = T s and (Ã, B̃, C̃) realising N(s̃)/D(s̃), the filter is
-/// A = Ã/T, B = B̃/T, C = gain C̃. Padding states have A = −1/T on the diagonal (so Lyapunov
-/// equations stay regular) and zero B and C.
+/// Cascade realisation of the filter for `model` on `axis`, in time (s), for intensity
+/// `sigma_m_s`, scale length `scale_length_m` and airspeed `airspeed_m_s` (all validated by the
+/// caller). Section i has state x_i = u_i/(1 + T s/p_i) and output y_i = D_i u_i + (1 − D_i) x_i,
+/// D_i = p_i/z_i, with u_0 = n and u_{i+1} = y_i; so ẋ_i = (p_i/T)(u_i − x_i), and u_i is a
+/// linear combination of the earlier states (the first section is a pure pole, so n reaches only
+/// x_0 and the output has no feed-through).
 pub(super) fn realise(
     model: TurbulenceModel,
     axis: TurbulenceAxis,
@@ -202,25 +227,27 @@ pub(super) fn realise(
     airspeed_m_s: f64,
 ) -> Realisation {
     let s = shape(model, axis);
+    let n = s.order;
     let t_s = scale_length_m / airspeed_m_s;
     let gain = sigma_m_s * (s.k * scale_length_m / (std::f64::consts::PI * airspeed_m_s)).sqrt();
-    let order = s.denominator.len() - 1;
-    let lead = s.denominator[order];
-    let mut a = Matrix3::zeros();
-    let mut b = Vector3::zeros();
-    let mut c = RowVector3::zeros();
-    for i in 0..order {
-        if i + 1 < order {
-            a[(i, i + 1)] = 1.0 / t_s;
+    let mut a = DMatrix::zeros(n, n);
+    let mut b = DVector::zeros(n);
+    // u_i as (coefficients over the states, coefficient of n).
+    let (mut u, mut u_n) = (DVector::<f64>::zeros(n), 1.0);
+    for (i, c) in s.sections[..n].iter().enumerate() {
+        let rate = c.pole / t_s;
+        for j in 0..n {
+            a[(i, j)] = rate * u[j];
         }
-        a[(order - 1, i)] = -s.denominator[i] / lead / t_s;
-        c[i] = gain * s.numerator.get(i).copied().unwrap_or(0.0) / lead;
+        a[(i, i)] -= rate;
+        b[i] = rate * u_n;
+        let d = c.pole / c.zero;
+        u *= d;
+        u[i] += 1.0 - d;
+        u_n *= d;
     }
-    for i in order..FILTER_STATES {
-        a[(i, i)] = -1.0 / t_s;
-    }
-    b[order - 1] = 1.0 / t_s;
-    Realisation { a, b, c, order }
+    debug_assert_eq!(u_n, 0.0, "the first section is a pure pole");
+    Realisation { a, b, c: u * gain, order: n }
 }
 
 #[cfg(test)]
@@ -263,46 +290,48 @@ mod tests {
         }
     }
 
-    /// Recomputes the stated von Kármán fit errors on a 200 001-point log grid (the stated values
-    /// have 4 significant digits, hence the 1e-4 tolerance; the grid is fine enough that the
-    /// maximum moves by less than 1e-6 from the offline 400 001-point grid).
+    /// Recomputes the stated von Kármán fit errors on a 400 001-point log grid over
+    /// 0.001 ≤ LΩ ≤ 10⁵ (the stated values have 3 significant digits, hence 1e-5), and checks that
+    /// the Dryden filters are the Dryden spectra (round-off).
     #[test]
-    fn stated_von_karman_fit_errors_hold() {
-        for axis in TurbulenceAxis::ALL {
-            let worst = |hi: f64| {
-                let n = 200_000;
-                (0..=n)
+    fn stated_fit_errors_hold() {
+        for model in MODELS {
+            for axis in TurbulenceAxis::ALL {
+                let n = 400_000;
+                let worst = (0..=n)
                     .map(|i| {
-                        let x = 0.01 * (hi / 0.01f64).powf(i as f64 / n as f64);
-                        let m = TurbulenceModel::VonKarman;
-                        filter_spectrum_m2_s2_per_rad_m(m, axis, 1.0, 1.0, x)
-                            / spectrum_m2_s2_per_rad_m(m, axis, 1.0, 1.0, x)
+                        let x = 1e-3 * (L_OMEGA_MAX / 1e-3f64).powf(i as f64 / n as f64);
+                        filter_spectrum_m2_s2_per_rad_m(model, axis, 1.0, 1.0, x)
+                            / spectrum_m2_s2_per_rad_m(model, axis, 1.0, 1.0, x)
                             - 1.0
                     })
-                    .fold(0.0f64, |m, e| if e.abs() > m.abs() { e } else { m })
-            };
-            let fit = spectrum_fit(TurbulenceModel::VonKarman, axis);
-            assert!((worst(10.0) - fit.max_psd_error_to_l_omega_10).abs() < 1e-4, "{axis:?} to 10: {}", worst(10.0));
-            assert!((worst(100.0) - fit.max_psd_error_to_l_omega_100).abs() < 1e-4, "{axis:?}: {}", worst(100.0));
+                    .fold(0.0f64, |m, e| if e.abs() > m.abs() { e } else { m });
+                let fit = spectrum_fit(model, axis);
+                let tol = if model == TurbulenceModel::Dryden { 1e-13 } else { 1e-5 };
+                assert!((worst - fit.max_psd_error).abs() < tol, "{model:?} {axis:?}: {worst}");
+            }
         }
     }
 
     /// The realisation reproduces the filter spectrum: V |C (iω − A)⁻¹ B|² = Φ_filter(ω/V) at
-    /// several frequencies (only rounding separates them: 1e-12 relative).
+    /// frequencies across the whole band of the cascade (only rounding separates them: 1e-11
+    /// relative with poles over five decades).
     #[test]
     fn realisation_matches_the_filter_spectrum() {
         let (sigma, l, v) = (1.7, 250.0, 60.0);
         for model in MODELS {
             for axis in TurbulenceAxis::ALL {
                 let r = realise(model, axis, sigma, l, v);
-                for omega in [0.0, 0.01, 0.24, 1.0, 7.0, 90.0] {
+                assert_eq!(r.order, r.a.nrows());
+                assert!(r.order <= FILTER_STATES);
+                for omega in [0.0, 0.01, 0.24, 1.0, 7.0, 90.0, 2.0e3, 5.0e4] {
                     let a = r.a.map(Complex::from);
-                    let m = Matrix3::from_diagonal_element(Complex::new(0.0, omega)) - a;
+                    let m = DMatrix::from_diagonal_element(r.order, r.order, Complex::new(0.0, omega)) - a;
                     let x = m.lu().solve(&r.b.map(Complex::from)).unwrap();
-                    let h = (r.c.map(Complex::from) * x)[0];
+                    let h: Complex<f64> = r.c.map(Complex::from).dot(&x);
                     let got = v * h.norm_sqr();
                     let want = filter_spectrum_m2_s2_per_rad_m(model, axis, sigma, l, omega / v);
-                    assert!((got - want).abs() <= 1e-12 * want, "{model:?} {axis:?} ω = {omega}: {got} vs {want}");
+                    assert!((got - want).abs() <= 1e-11 * want, "{model:?} {axis:?} ω = {omega}: {got} vs {want}");
                 }
             }
         }
@@ -314,7 +343,7 @@ mod tests {
             for axis in TurbulenceAxis::ALL {
                 assert_eq!(relative_degree(model, axis), 1);
                 let r = realise(model, axis, 1.0, 100.0, 50.0);
-                assert!((r.c * r.b)[0] != 0.0, "C B = 0 would mean relative degree >= 2");
+                assert!(r.c.dot(&r.b) != 0.0, "C B = 0 would mean relative degree >= 2");
             }
         }
     }

@@ -1,11 +1,12 @@
 //! Statistical tests of the turbulence generator against the analytic spectra: long-run variance,
 //! Welch spectra in log-spaced bands, and the dt-independence of the exact discretisation
 //! contrasted with a naive one. The reference spectra are written out here from the MIL-F-8785C
-//! formulas and the published von Kármán filter coefficients, independently of `shaping`.
+//! formulas, independently of `shaping`: for von Kármán the exact (irrational) spectrum, which
+//! the generator's rational approximation follows to 0.4 % over the tested band.
 
 use std::f64::consts::PI;
 
-use nalgebra::{Matrix3, SMatrix, SVector};
+use nalgebra::{DMatrix, DVector};
 
 use super::normal::NormalStream;
 use super::shaping::realise;
@@ -15,25 +16,18 @@ use super::{PerAxis, Turbulence, TurbulenceAxis, TurbulenceModel, TurbulenceSpec
 const AIRSPEED_M_S: f64 = 50.0;
 const SIGMA_M_S: f64 = 2.0;
 
-/// Reference one-sided spatial spectrum of the generated process, m²/s² per rad/m: the Dryden
-/// spectra, and for von Kármán the spectrum of the published rational filter.
+/// Reference one-sided spatial spectrum, m²/s² per rad/m: the Dryden and the exact von Kármán
+/// spectra of MIL-F-8785C.
 fn reference_spectrum(model: TurbulenceModel, axis: TurbulenceAxis, l: f64, omega_rad_m: f64) -> f64 {
     let s2 = SIGMA_M_S * SIGMA_M_S;
     let x = l * omega_rad_m;
     let x2 = x * x;
+    let y2 = 1.339 * 1.339 * x2;
     match (model, axis) {
         (TurbulenceModel::Dryden, TurbulenceAxis::U) => s2 * 2.0 * l / PI / (1.0 + x2),
         (TurbulenceModel::Dryden, _) => s2 * l / PI * (1.0 + 3.0 * x2) / ((1.0 + x2) * (1.0 + x2)),
-        (TurbulenceModel::VonKarman, TurbulenceAxis::U) => {
-            let num = 1.0 + (0.25 * x) * (0.25 * x);
-            let den = (1.0 - 0.1987 * x2).powi(2) + (1.357 * x).powi(2);
-            s2 * 2.0 * l / PI * num / den
-        }
-        (TurbulenceModel::VonKarman, _) => {
-            let num = (1.0 - 0.3398 * x2).powi(2) + (2.7478 * x).powi(2);
-            let den = (1.0 - 1.9754 * x2).powi(2) + (2.9958 * x - 0.1539 * x * x2).powi(2);
-            s2 * l / PI * num / den
-        }
+        (TurbulenceModel::VonKarman, TurbulenceAxis::U) => s2 * 2.0 * l / PI / (1.0 + y2).powf(5.0 / 6.0),
+        (TurbulenceModel::VonKarman, _) => s2 * l / PI * (1.0 + 8.0 / 3.0 * y2) / (1.0 + y2).powf(11.0 / 6.0),
     }
 }
 
@@ -43,8 +37,11 @@ fn continuous_psd(model: TurbulenceModel, axis: TurbulenceAxis, l: f64, omega: f
 }
 
 /// One-sided spectrum per rad/s of the exactly sampled process: the continuous one folded about
-/// multiples of the sampling frequency, Σₘ Φ(|ω + m ωₛ|), |m| ≤ 400 (the omitted tail falls as
-/// 1/m² and is below 1e-3 of the total).
+/// multiples of the sampling frequency, Σₘ Φ(|ω + m ωₛ|), |m| ≤ 400. The omitted tail falls as
+/// m^(−2) (Dryden) or m^(−5/3) (von Kármán): below 1e-3 of the total, resp. below 2 % in the
+/// top band, where the images m = 0 and m = −1 are of the same size; and the generator's filter
+/// itself rolls off as Ω^(−2) above LΩ ≈ 2·10⁵ (|m| ≳ 160 here), which makes its true tail smaller
+/// still. Both are small against the 10 % bound.
 fn aliased_psd(model: TurbulenceModel, axis: TurbulenceAxis, l: f64, omega: f64, dt: f64) -> f64 {
     let omega_s = 2.0 * PI / dt;
     (-400..=400).map(|m| continuous_psd(model, axis, l, (omega + m as f64 * omega_s).abs())).sum()
@@ -151,13 +148,13 @@ fn mean_square(x: &[f64]) -> f64 {
     x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64
 }
 
-/// Variance ratio of the realised filter (1 for Dryden; the published von Kármán
-/// approximation's, stated in `shaping`).
+/// Variance ratio of the realised filter (1 for Dryden; the von Kármán approximation's, stated in
+/// `shaping`).
 fn variance_ratio(model: TurbulenceModel, axis: TurbulenceAxis) -> f64 {
     match (model, axis) {
         (TurbulenceModel::Dryden, _) => 1.0,
-        (TurbulenceModel::VonKarman, TurbulenceAxis::U) => 0.96871,
-        (TurbulenceModel::VonKarman, _) => 0.96234,
+        (TurbulenceModel::VonKarman, TurbulenceAxis::U) => 1.00056,
+        (TurbulenceModel::VonKarman, _) => 1.00028,
     }
 }
 
@@ -224,28 +221,33 @@ fn dryden_long_run_matches_the_analytic_spectrum() {
 }
 
 #[test]
-fn von_karman_long_run_matches_the_rational_filter_spectrum() {
+fn von_karman_long_run_matches_the_exact_spectrum() {
     check_long_run(TurbulenceModel::VonKarman, 2);
 }
 
 /// Stationary variance of x_{k+1} = Φ x_k + w_k, E[w wᵀ] = Q, from the discrete Lyapunov
-/// equation solved as a 9×9 linear system (independent of the doubling used by the generator).
-fn discrete_lyapunov(phi: &Matrix3<f64>, q: &Matrix3<f64>) -> Matrix3<f64> {
-    let mut k = SMatrix::<f64, 9, 9>::identity();
-    for (i, j, a, b) in
-        (0..3).flat_map(|i| (0..3).flat_map(move |j| (0..3).flat_map(move |a| (0..3).map(move |b| (i, j, a, b)))))
-    {
-        // vec(Φ P Φᵀ) = (Φ ⊗ Φ) vec(P), column-major vec.
-        k[(i + 3 * j, a + 3 * b)] -= phi[(i, a)] * phi[(j, b)];
+/// equation solved as an n²×n² linear system (independent of the doubling used by the generator).
+fn discrete_lyapunov(phi: &DMatrix<f64>, q: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = phi.nrows();
+    let mut k = DMatrix::<f64>::identity(n * n, n * n);
+    for i in 0..n {
+        for j in 0..n {
+            for a in 0..n {
+                for b in 0..n {
+                    // vec(Φ P Φᵀ) = (Φ ⊗ Φ) vec(P), column-major vec.
+                    k[(i + n * j, a + n * b)] -= phi[(i, a)] * phi[(j, b)];
+                }
+            }
+        }
     }
-    let rhs = SVector::<f64, 9>::from_iterator(q.iter().copied());
+    let rhs = DVector::<f64>::from_iterator(n * n, q.iter().copied());
     let p = k.lu().solve(&rhs).unwrap();
-    Matrix3::from_iterator(p.iter().copied())
+    DMatrix::from_iterator(n, n, p.iter().copied())
 }
 
 /// Deterministic form of the dt-independence: the discrete Lyapunov variance of the exact
 /// (Φ, Q_d) equals σ² × the variance ratio at dt = 1 ms and 10 ms for every filter (1e-6
-/// relative: the 9×9 system has condition ~T/dt), while forward Euler driven by unit-variance
+/// relative: the n²×n² system has condition ~T/dt), while forward Euler driven by unit-variance
 /// noise, Φ = I + A dt, Q = π dt² B Bᵀ, gives a variance proportional to dt (σ² dt for the
 /// first-order u filter, within the O(dt/T) Euler error of 3 %).
 #[test]
@@ -254,11 +256,11 @@ fn exact_discretisation_keeps_the_variance_for_any_dt() {
     for model in [TurbulenceModel::Dryden, TurbulenceModel::VonKarman] {
         for axis in TurbulenceAxis::ALL {
             let r = realise(model, axis, SIGMA_M_S, l, AIRSPEED_M_S);
-            let w = r.b * r.b.transpose() * PI;
+            let w = &r.b * r.b.transpose() * PI;
             for dt in [1e-3, 1e-2] {
                 let d = discretise(&r.a, &w, dt).unwrap();
                 let p = discrete_lyapunov(&d.transition, &d.noise_covariance);
-                let ratio = (r.c * p * r.c.transpose())[0] / (SIGMA_M_S * SIGMA_M_S);
+                let ratio = (r.c.transpose() * p * &r.c)[0] / (SIGMA_M_S * SIGMA_M_S);
                 let expected = variance_ratio(model, axis);
                 assert!((ratio - expected).abs() < 2e-5, "{model:?} {axis:?} dt = {dt}: {ratio}");
             }
@@ -266,9 +268,9 @@ fn exact_discretisation_keeps_the_variance_for_any_dt() {
     }
     let r = realise(TurbulenceModel::Dryden, TurbulenceAxis::U, SIGMA_M_S, l, AIRSPEED_M_S);
     for dt in [1e-3, 1e-2] {
-        let phi = Matrix3::identity() + r.a * dt;
-        let q = r.b * r.b.transpose() * (PI * dt * dt);
-        let ratio = (r.c * discrete_lyapunov(&phi, &q) * r.c.transpose())[0] / (SIGMA_M_S * SIGMA_M_S);
+        let phi = DMatrix::identity(r.order, r.order) + &r.a * dt;
+        let q = &r.b * r.b.transpose() * (PI * dt * dt);
+        let ratio = (r.c.transpose() * discrete_lyapunov(&phi, &q) * &r.c)[0] / (SIGMA_M_S * SIGMA_M_S);
         assert!((ratio / dt - 1.0).abs() < 0.03, "naive Euler at dt = {dt}: variance ratio {ratio}");
     }
 }

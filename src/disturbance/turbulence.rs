@@ -19,16 +19,17 @@
 //!
 //! # Determinism and allocation
 //! Axis u, v and w use ChaCha streams 0, 1 and 2 of the seed, so an axis's sequence does not
-//! depend on which other axes are enabled. [`Turbulence::step`] is a few 3×3 products on plain
-//! arrays and normal draws: no allocation, no clock, bit-identical for a seed on every platform.
+//! depend on which other axes are enabled. [`Turbulence::step`] is a small triangular-ish product
+//! per axis (at most [`FILTER_STATES`] states) on plain arrays and normal draws: no allocation, no
+//! clock, bit-identical for a seed on every platform.
 
 use std::f64::consts::PI;
 
-use nalgebra::Matrix3;
+use nalgebra::DMatrix;
 
 use super::milspec::milspec_turbulence;
 use super::normal::NormalStream;
-use super::shaping::realise;
+use super::shaping::{realise, FILTER_STATES};
 use super::vanloan::{discretise, psd_cholesky, stationary_covariance};
 use super::{
     non_negative, positive, DisturbanceError, GustVelocity, PerAxis, TurbulenceAxis, TurbulenceLevel, TurbulenceModel,
@@ -88,33 +89,43 @@ impl TurbulenceSpec {
     }
 }
 
-/// One axis: its exact discrete filter, noise stream and state, as plain arrays (the padding
-/// states are decoupled and undriven, so they stay zero).
+/// One axis: its exact discrete filter, noise stream and state, as plain arrays of
+/// [`FILTER_STATES`] (the filter's `order` first entries are used; the rest stay zero).
 #[derive(Debug, Clone)]
 struct AxisGenerator {
     enabled: bool,
     stream: u64,
     order: usize,
-    transition: [[f64; 3]; 3],
-    noise_factor: [[f64; 3]; 3],
-    stationary_factor: [[f64; 3]; 3],
-    output: [f64; 3],
+    transition: Square,
+    noise_factor: Square,
+    stationary_factor: Square,
+    output: [f64; FILTER_STATES],
     variance_m2_s2: f64,
-    state: [f64; 3],
+    state: [f64; FILTER_STATES],
     normals: NormalStream,
 }
 
-fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
-    [[m[(0, 0)], m[(0, 1)], m[(0, 2)]], [m[(1, 0)], m[(1, 1)], m[(1, 2)]], [m[(2, 0)], m[(2, 1)], m[(2, 2)]]]
+type Square = [[f64; FILTER_STATES]; FILTER_STATES];
+
+fn rows(m: &DMatrix<f64>) -> Square {
+    let mut out = [[0.0; FILTER_STATES]; FILTER_STATES];
+    for (i, row) in out.iter_mut().enumerate().take(m.nrows()) {
+        for (j, v) in row.iter_mut().enumerate().take(m.ncols()) {
+            *v = m[(i, j)];
+        }
+    }
+    out
 }
 
 impl AxisGenerator {
     fn new(spec: &TurbulenceSpec, axis: TurbulenceAxis, dt_s: f64) -> Result<Self, DisturbanceError> {
         let r = realise(spec.model, axis, spec.sigma_m_s.get(axis), spec.scale_length_m.get(axis), spec.airspeed_m_s);
-        let intensity = r.b * r.b.transpose() * PI;
+        let intensity = &r.b * r.b.transpose() * PI;
         let discrete = discretise(&r.a, &intensity, dt_s)?;
         let p = stationary_covariance(&r.a, &intensity)?;
         let stream = axis.index() as u64;
+        let mut output = [0.0; FILTER_STATES];
+        output[..r.order].copy_from_slice(r.c.as_slice());
         let mut generator = AxisGenerator {
             enabled: spec.axes.get(axis),
             stream,
@@ -122,39 +133,21 @@ impl AxisGenerator {
             transition: rows(&discrete.transition),
             noise_factor: rows(&psd_cholesky(&discrete.noise_covariance)),
             stationary_factor: rows(&psd_cholesky(&p)),
-            output: [r.c[0], r.c[1], r.c[2]],
-            variance_m2_s2: (r.c * p * r.c.transpose())[0],
-            state: [0.0; 3],
+            output,
+            variance_m2_s2: (r.c.transpose() * &p * &r.c)[0],
+            state: [0.0; FILTER_STATES],
             normals: NormalStream::new(spec.seed, stream),
         };
         generator.restart(spec.seed);
         Ok(generator)
     }
 
-    /// `transition · state + factor · ν` with ν `order` fresh N(0, 1) samples (zero in the
-    /// padding states); `factor` is lower triangular. Written out without iterators so that it
-    /// stays cheap in unoptimised builds.
-    fn advanced(&mut self, t: &[[f64; 3]; 3], f: &[[f64; 3]; 3]) -> [f64; 3] {
-        let mut nu = [0.0; 3];
-        let mut k = 0;
-        while k < self.order {
-            nu[k] = self.normals.sample();
-            k += 1;
-        }
-        let x = self.state;
-        [
-            t[0][0] * x[0] + t[0][1] * x[1] + t[0][2] * x[2] + f[0][0] * nu[0],
-            t[1][0] * x[0] + t[1][1] * x[1] + t[1][2] * x[2] + f[1][0] * nu[0] + f[1][1] * nu[1],
-            t[2][0] * x[0] + t[2][1] * x[1] + t[2][2] * x[2] + f[2][0] * nu[0] + f[2][1] * nu[1] + f[2][2] * nu[2],
-        ]
-    }
-
     fn restart(&mut self, seed: u64) {
         self.normals = NormalStream::new(seed, self.stream);
-        self.state = [0.0; 3];
+        self.state = [0.0; FILTER_STATES];
         if self.enabled {
-            let factor = self.stationary_factor;
-            self.state = self.advanced(&[[0.0; 3]; 3], &factor);
+            let zero = [[0.0; FILTER_STATES]; FILTER_STATES];
+            self.state = advanced(&mut self.normals, self.order, &self.state, &zero, &self.stationary_factor);
         }
     }
 
@@ -162,12 +155,48 @@ impl AxisGenerator {
         if !self.enabled {
             return 0.0;
         }
-        let (c, x) = (self.output, self.state);
-        let y = c[0] * x[0] + c[1] * x[1] + c[2] * x[2];
-        let (transition, factor) = (self.transition, self.noise_factor);
-        self.state = self.advanced(&transition, &factor);
+        let (mut y, mut i) = (0.0, 0);
+        while i < self.order {
+            y += self.output[i] * self.state[i];
+            i += 1;
+        }
+        self.state = advanced(&mut self.normals, self.order, &self.state, &self.transition, &self.noise_factor);
         y
     }
+}
+
+/// `t · x + f · ν` over the first `n` states, with ν `n` fresh N(0, 1) samples from `normals`;
+/// `f` is lower triangular. `while` loops keep it cheap in unoptimised builds.
+fn advanced(
+    normals: &mut NormalStream,
+    n: usize,
+    x: &[f64; FILTER_STATES],
+    t: &Square,
+    f: &Square,
+) -> [f64; FILTER_STATES] {
+    let mut nu = [0.0; FILTER_STATES];
+    let mut k = 0;
+    while k < n {
+        nu[k] = normals.sample();
+        k += 1;
+    }
+    let mut out = [0.0; FILTER_STATES];
+    let mut i = 0;
+    while i < n {
+        let (mut acc, mut j) = (0.0, 0);
+        while j < n {
+            acc += t[i][j] * x[j];
+            j += 1;
+        }
+        j = 0;
+        while j <= i {
+            acc += f[i][j] * nu[j];
+            j += 1;
+        }
+        out[i] = acc;
+        i += 1;
+    }
+    out
 }
 
 /// A running turbulence generator at a fixed time step.
@@ -322,7 +351,8 @@ mod tests {
             let mut t = Turbulence::new(spec(TurbulenceModel::VonKarman), dt).unwrap();
             assert!((0..100).map(|_| t.step()).all(|g| g.u_m_s.is_finite() && g.w_m_s.is_finite()));
             let w = &t.axes[2];
-            let ft_c: Vec<f64> = (0..3).map(|j| (0..3).map(|i| w.noise_factor[i][j] * w.output[i]).sum()).collect();
+            let n = w.order;
+            let ft_c: Vec<f64> = (0..n).map(|j| (0..n).map(|i| w.noise_factor[i][j] * w.output[i]).sum()).collect();
             let one_step_variance: f64 = ft_c.iter().map(|v| v * v).sum();
             if dt > 1.0 {
                 assert!((one_step_variance / w.variance_m2_s2 - 1.0).abs() < 1e-9, "{one_step_variance}");

@@ -14,46 +14,48 @@
 //! The same doubling continued until Φ vanishes gives the stationary covariance
 //! P = ∫₀^∞ e^{Aτ} W e^{Aᵀτ} dτ (the solution of A P + P Aᵀ + W = 0) for a stable A.
 
-use nalgebra::{Matrix3, Matrix6};
+use nalgebra::DMatrix;
 
 use super::{positive, DisturbanceError};
 
 /// Exact one-step model of a sampled linear stochastic system.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Discrete {
     /// State transition Φ = e^{A h}.
-    pub transition: Matrix3<f64>,
+    pub transition: DMatrix<f64>,
     /// Covariance Q of the noise accumulated over one step.
-    pub noise_covariance: Matrix3<f64>,
+    pub noise_covariance: DMatrix<f64>,
 }
 
 const CONTEXT: &str = "turbulence";
 
-fn one_norm(a: &Matrix3<f64>) -> f64 {
+fn one_norm(a: &DMatrix<f64>) -> f64 {
     a.column_iter().map(|c| c.abs().sum()).fold(0.0, f64::max)
 }
 
-fn symmetric(m: Matrix3<f64>) -> Matrix3<f64> {
-    (m + m.transpose()) * 0.5
+fn symmetric(m: DMatrix<f64>) -> DMatrix<f64> {
+    (&m + m.transpose()) * 0.5
 }
 
 /// Van Loan's block exponential over a step `h_s` with ‖A‖₁ h small.
-fn van_loan_step(a: &Matrix3<f64>, w: &Matrix3<f64>, h_s: f64) -> Discrete {
-    let mut m = Matrix6::zeros();
-    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-a * h_s));
-    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(w * h_s));
-    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&(a.transpose() * h_s));
+fn van_loan_step(a: &DMatrix<f64>, w: &DMatrix<f64>, h_s: f64) -> Discrete {
+    let n = a.nrows();
+    let mut m = DMatrix::zeros(2 * n, 2 * n);
+    m.view_mut((0, 0), (n, n)).copy_from(&(-a * h_s));
+    m.view_mut((0, n), (n, n)).copy_from(&(w * h_s));
+    m.view_mut((n, n), (n, n)).copy_from(&(a.transpose() * h_s));
     let e = m.exp();
-    let transition: Matrix3<f64> = e.fixed_view::<3, 3>(3, 3).transpose();
-    let f12: Matrix3<f64> = e.fixed_view::<3, 3>(0, 3).into_owned();
-    Discrete { transition, noise_covariance: symmetric(transition * f12) }
+    let transition: DMatrix<f64> = e.view((n, n), (n, n)).transpose();
+    let f12: DMatrix<f64> = e.view((0, n), (n, n)).into_owned();
+    let q = &transition * f12;
+    Discrete { transition, noise_covariance: symmetric(q) }
 }
 
 fn doubled(d: &Discrete) -> Discrete {
-    let phi = d.transition;
+    let phi = &d.transition;
     Discrete {
         transition: phi * phi,
-        noise_covariance: symmetric(d.noise_covariance + phi * d.noise_covariance * phi.transpose()),
+        noise_covariance: symmetric(&d.noise_covariance + phi * &d.noise_covariance * phi.transpose()),
     }
 }
 
@@ -66,7 +68,7 @@ fn check_finite(d: Discrete) -> Result<Discrete, DisturbanceError> {
 }
 
 /// Exact discretisation of ẋ = A x + n, E[n nᵀ] = W δ, over a step `dt_s` > 0.
-pub fn discretise(a: &Matrix3<f64>, w: &Matrix3<f64>, dt_s: f64) -> Result<Discrete, DisturbanceError> {
+pub fn discretise(a: &DMatrix<f64>, w: &DMatrix<f64>, dt_s: f64) -> Result<Discrete, DisturbanceError> {
     positive(CONTEXT, "dt_s", dt_s)?;
     let norm = one_norm(a);
     let (mut base, mut doublings) = (dt_s, 0u32);
@@ -82,7 +84,7 @@ pub fn discretise(a: &Matrix3<f64>, w: &Matrix3<f64>, dt_s: f64) -> Result<Discr
 }
 
 /// Stationary covariance P of ẋ = A x + n, E[n nᵀ] = W δ, for a stable A (error otherwise).
-pub fn stationary_covariance(a: &Matrix3<f64>, w: &Matrix3<f64>) -> Result<Matrix3<f64>, DisturbanceError> {
+pub fn stationary_covariance(a: &DMatrix<f64>, w: &DMatrix<f64>) -> Result<DMatrix<f64>, DisturbanceError> {
     const MAX_DOUBLINGS: usize = 200;
     let norm = one_norm(a);
     if !(norm.is_finite() && norm > 0.0) {
@@ -102,17 +104,18 @@ pub fn stationary_covariance(a: &Matrix3<f64>, w: &Matrix3<f64>) -> Result<Matri
 /// below the round-off level of the largest diagonal entry is taken as zero and its column left
 /// zero, so rank-deficient and nearly singular covariances (noise that enters one state of a
 /// chain, over a short step) factor without failing.
-pub fn psd_cholesky(m: &Matrix3<f64>) -> Matrix3<f64> {
+pub fn psd_cholesky(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = m.nrows();
     let tolerance = 16.0 * f64::EPSILON * m.diagonal().amax();
-    let mut l = Matrix3::zeros();
-    for j in 0..3 {
+    let mut l = DMatrix::zeros(n, n);
+    for j in 0..n {
         let pivot = m[(j, j)] - (0..j).map(|k| l[(j, k)] * l[(j, k)]).sum::<f64>();
         if pivot <= tolerance {
             continue;
         }
         let d = pivot.sqrt();
         l[(j, j)] = d;
-        for i in j + 1..3 {
+        for i in j + 1..n {
             l[(i, j)] = (m[(i, j)] - (0..j).map(|k| l[(i, k)] * l[(j, k)]).sum::<f64>()) / d;
         }
     }
@@ -132,8 +135,8 @@ mod tests {
     fn matches_the_ornstein_uhlenbeck_closed_form() {
         let t = [0.5, 3.0, 40.0];
         let q = [1.0, 2.0, 0.1];
-        let a = Matrix3::from_diagonal(&nalgebra::Vector3::new(-1.0 / t[0], -1.0 / t[1], -1.0 / t[2]));
-        let w = Matrix3::from_diagonal(&nalgebra::Vector3::new(q[0], q[1], q[2]));
+        let a = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![-1.0 / t[0], -1.0 / t[1], -1.0 / t[2]]));
+        let w = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(q.to_vec()));
         for h in [1e-3, 0.01, 0.7, 25.0] {
             let d = discretise(&a, &w, h).unwrap();
             for i in 0..3 {
@@ -153,26 +156,26 @@ mod tests {
     /// non-normal A (residual at round-off, 1e-12 of ‖W‖).
     #[test]
     fn stationary_covariance_solves_the_lyapunov_equation() {
-        let a = Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -6.5, -19.5, -12.8);
-        let mut w = Matrix3::zeros();
+        let a = DMatrix::from_row_slice(3, 3, &[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -6.5, -19.5, -12.8]);
+        let mut w = DMatrix::zeros(3, 3);
         w[(2, 2)] = std::f64::consts::PI;
         let p = stationary_covariance(&a, &w).unwrap();
-        let residual = a * p + p * a.transpose() + w;
+        let residual = &a * &p + &p * a.transpose() + &w;
         assert!(residual.amax() < 1e-12 * w.amax(), "residual {residual}");
-        let unstable = Matrix3::from_diagonal_element(0.1);
+        let unstable = DMatrix::from_diagonal_element(3, 3, 0.1);
         assert!(stationary_covariance(&unstable, &w).is_err());
         assert!(discretise(&a, &w, -1.0).is_err());
     }
 
     #[test]
     fn psd_cholesky_factors_rank_deficient_matrices() {
-        let full = Matrix3::new(4.0, 2.0, 0.4, 2.0, 5.0, 1.0, 0.4, 1.0, 3.0);
+        let full = DMatrix::from_row_slice(3, 3, &[4.0, 2.0, 0.4, 2.0, 5.0, 1.0, 0.4, 1.0, 3.0]);
         let l = psd_cholesky(&full);
-        assert!((l * l.transpose() - full).amax() < 1e-14);
-        let v = nalgebra::Vector3::new(1.0, -2.0, 0.5);
-        let rank_one = v * v.transpose();
+        assert!((&l * l.transpose() - &full).amax() < 1e-14);
+        let v = nalgebra::DVector::from_vec(vec![1.0, -2.0, 0.5]);
+        let rank_one = &v * v.transpose();
         let l = psd_cholesky(&rank_one);
-        assert!((l * l.transpose() - rank_one).amax() < 1e-14);
-        assert_eq!(psd_cholesky(&Matrix3::zeros()), Matrix3::zeros());
+        assert!((&l * l.transpose() - &rank_one).amax() < 1e-14);
+        assert_eq!(psd_cholesky(&DMatrix::zeros(3, 3)), DMatrix::zeros(3, 3));
     }
 }

@@ -9,8 +9,8 @@
 //! log-spaced frequencies over the two decades below the Nyquist frequency, each averaged over
 //! ±5 % in frequency; the reference is the analytic spectrum of the sampled process (the
 //! continuous spectrum folded about multiples of the sampling frequency: the generator samples
-//! the continuous filter exactly). For von Kármán the reference is the exact von Kármán
-//! spectrum, so its column also shows the rational approximation's own error.
+//! the continuous filter exactly). The last column compares with the exact spectrum (for von
+//! Kármán the irrational one), so it also shows the rational approximation's own error.
 
 use std::f64::consts::PI;
 use std::fmt::Write as _;
@@ -172,13 +172,13 @@ fn main() -> anyhow::Result<()> {
     writeln!(md)?;
     writeln!(
         md,
-        "The von Kármán generator is the published rational approximation (MATLAB / Campbell forms). Its spectrum \
-         is within 4.5 % of the exact von Kármán spectrum for LΩ ≤ 10 (`src/disturbance/shaping.rs`); above that it \
-         falls as Ω⁻² instead of Ω⁻⁵ᐟ³, so over this band (LΩ from 67 to 6 700) the exact-spectrum column grows to the \
-         figure shown: what the approximation costs at frequencies far above the scale length. Against the spectrum \
-         the generator is built to produce (its analytic filter spectrum, folded) both models are within the Welch \
-         estimate's scatter. The same checks, with pass limits (PSD within 10 %, variance within 5 %), run in the test \
-         suite (`src/disturbance/tests.rs`)."
+        "The von Kármán generator is a cascade of first-order lead–lag sections approximating the irrational \
+         spectrum (9 states for u, 10 for v and w; `src/disturbance/shaping.rs`), within 0.4 % of the exact von \
+         Kármán spectrum for 0.001 ≤ LΩ ≤ 10⁵; this band is LΩ from 67 to 6 700, so the exact-spectrum column is \
+         the Welch estimate's scatter plus that 0.4 %. (The three-state published approximation of MATLAB's \
+         Aerospace Blockset falls as Ω⁻² above LΩ ≈ 10 and was 86 % below the exact spectrum at the top of this \
+         band.) The same checks, with pass limits (PSD within 10 % of the exact spectrum, variance within 5 %), run \
+         in the test suite (`src/disturbance/tests.rs`)."
     )?;
     std::fs::write(out.join("README.md"), md)?;
     panels_png(&out.join("psd.png"), "turbulence PSD, Welch vs analytic", "log10 f [Hz]", &panels)
