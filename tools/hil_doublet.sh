@@ -3,6 +3,8 @@
 #
 #   tools/hil_doublet.sh            # debug build (default)
 #   PROFILE=release tools/hil_doublet.sh
+#   CONFIG=tools/controller/hil_turbulence.toml REPORT=target/hil_turbulence_report tools/hil_doublet.sh
+#                                   # the same closed loop through seeded moderate Dryden turbulence
 #
 # 1. builds `aeroplant`, `aeroplant-controller` and the `hil_report` tool;
 # 2. assembles the male-uav case twice: flight dynamics (rigid, quasi-steady) -> fd.json and
@@ -23,7 +25,8 @@ PROFILE="${PROFILE:-debug}"
 RUNS="${RUNS:-$ROOT/target/hil_doublet}"
 PORT="${PORT:-17547}"
 CASE="$ROOT/config/cases/male-uav"
-CONFIG="$ROOT/tools/controller/hil_plant.toml"
+CONFIG="$(realpath "${CONFIG:-$ROOT/tools/controller/hil_plant.toml}")"
+REPORT="${REPORT:-$ROOT/tools/reports/hil_doublet}"
 mkdir -p "$RUNS"
 
 cargo_flags=()
@@ -89,4 +92,4 @@ for model in fd ae6; do
 done
 
 echo "== report"
-"$BIN/hil_report" --runs "$RUNS" --plant-config "$CONFIG"
+"$BIN/hil_report" --runs "$RUNS" --plant-config "$CONFIG" --out "$REPORT"

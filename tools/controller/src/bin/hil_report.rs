@@ -141,7 +141,10 @@ fn run(a: Args) -> Result<()> {
         let artifact = ModelArtifact::read(&path).map_err(|e| anyhow::anyhow!("{e}"))?;
         let (mut plant, cfg) = offline::build_plant(&path, &pc)?;
         let n = (sc.duration_s * cfg.rate_hz).round() as u64;
-        let run = offline::closed_loop(&mut plant, &gains, &sc.doublet, n).with_context(|| key.to_string())?;
+        // Through the config's gusts and turbulence when it has them, sampled as the daemon does.
+        let mut gust = cfg.gust_input(&plant).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let run = offline::closed_loop_through(&mut plant, &gains, &sc.doublet, n, gust.as_mut())
+            .with_context(|| key.to_string())?;
         eprintln!(
             "hil_report: {key} offline: {} steps, {} with an actuator limit active, {} clamped commands",
             n, run.saturated_steps, run.clamped_commands
@@ -270,12 +273,23 @@ fn run(a: Args) -> Result<()> {
             m.artifact.model_hash()
         );
     }
+    let pc_shown = pc.strip_prefix(root()).unwrap_or(&pc).display().to_string();
     let _ = writeln!(
         md,
-        "* Plant: `tools/controller/hil_plant.toml`: {} Hz lockstep, exact ZOH, third-order actuators (Butterworth, \
+        "* Plant: `{pc_shown}`: {} Hz lockstep, exact ZOH, third-order actuators (Butterworth, \
          −3 dB at 20 rad/s), ±20° / 60°/s limits, `allow_unstable` (the open-loop spiral root is +0.031 1/s).",
         cfg.rate_hz
     );
+    let dist = &cfg.disturbance;
+    if dist.turbulence.is_some() || !dist.gust.is_empty() {
+        let _ = writeln!(
+            md,
+            "* Disturbances from the plant config: {}{} gust(s), seeded; the offline loop flies the same ones, \
+             sampled as the daemon samples them.",
+            if dist.turbulence.is_some() { "turbulence and " } else { "" },
+            dist.gust.len()
+        );
+    }
     let d = &sc.doublet;
     let _ = writeln!(
         md,
