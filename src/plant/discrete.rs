@@ -68,8 +68,8 @@ pub enum PlantError {
     NormBound(f64),
     #[error(
         "unstable model: {modes} (an unstable elastic root is flutter or structural divergence at \
-         the model's flight condition; a root doubling in less than {min_s} s is refused); set \
-         allow_unstable = true to run it anyway"
+         the model's flight condition; a root doubling in less than {min_s} s is refused); to run it \
+         anyway: --allow-unstable, or allow_unstable = true in the plant config"
     )]
     Unstable { modes: String, min_s: f64 },
     #[error("eigenvalues of the transition matrix: {0}")]
