@@ -499,64 +499,10 @@ def write_all(out_dir):
 # ---------------------------------------------------------------------------------------------
 
 
-def neutral_points(mm, kk, rho, qfun, k_lo=1e-3, k_hi=3.0, n=1500):
-    """Flutter determinant det[K - V^2 (k^2/b^2 M + rho/2 Q(ik))] = 0: at each k the eigenvalues
-    of K^-1 (k^2/b^2 M + rho/2 Q) are 1/V^2, a real positive one is a neutral point. Branches are
-    followed in k by the nearest-eigenvalue assignment. Returns [(V, omega, k, branch)] by V."""
-    import itertools
-    import numpy as np
-    kinv = np.linalg.inv(np.array(kk, dtype=float))
-    mm = np.array(mm, dtype=float)
-    nm = len(mm)
-
-    def eigs(k):
-        return np.linalg.eigvals(kinv @ (k * k / B ** 2 * mm + 0.5 * rho * np.array(qfun(k), dtype=complex)))
-
-    ks = np.geomspace(k_lo, k_hi, n)
-    tracks = [list(np.sort_complex(eigs(ks[0])))]
-    perms = list(itertools.permutations(range(nm)))
-    for k in ks[1:]:
-        ev, last = eigs(k), tracks[-1]
-        best = min(perms, key=lambda pm: sum(abs(ev[pm[j]] - last[j]) for j in range(nm)))
-        tracks.append([ev[best[j]] for j in range(nm)])
-    out = []
-    for j in range(nm):
-        for i in range(len(ks) - 1):
-            t0, t1 = tracks[i][j], tracks[i + 1][j]
-            if t0.imag * t1.imag < 0 and t0.real > 0:
-                lo, hi, ref = ks[i], ks[i + 1], t0
-
-                def nearest(k, ref):
-                    ev = eigs(k)
-                    return ev[np.argmin(abs(ev - ref))]
-
-                f_lo = nearest(lo, ref).imag
-                for _ in range(80):
-                    mid = 0.5 * (lo + hi)
-                    lam = nearest(mid, ref)
-                    if lam.imag * f_lo > 0:
-                        lo, f_lo = mid, lam.imag
-                    else:
-                        hi = mid
-                    ref = lam
-                k = 0.5 * (lo + hi)
-                v = 1.0 / math.sqrt(nearest(k, ref).real)
-                out.append((v, k * v / B, k, MODES[j][0]))
-    return sorted(out)
-
-
-def interp_table(ks, qs):
-    """Q(ik) as aeroplant's p-k interpolates a table: linear in k (Re, Im), constant above k_max."""
-    import numpy as np
-    qs = [np.array(q, dtype=complex) for q in qs]
-
-    def q(k):
-        if k >= ks[-1]:
-            return qs[-1]
-        i = max(0, next(n for n in range(len(ks)) if ks[n] > k) - 1)
-        t = (k - ks[i]) / (ks[i + 1] - ks[i])
-        return qs[i] + t * (qs[i + 1] - qs[i])
-    return q
+def neutral_points(mm, kk, rho, qfun):
+    """The flutter determinant's neutral points (typical_section.neutral_points with this wing's
+    semichord and k range): [(V, omega, k, mode name of the branch)] sorted by V."""
+    return [(v, w, k, MODES[j][0]) for v, w, k, j in ts.neutral_points(mm, kk, rho, qfun, k_hi=3.0, n=1500, b=B)]
 
 
 def check():
@@ -670,7 +616,7 @@ def check():
         err = max(float(np.max(abs(np.array(qs[i]) - np.array(q_matrix(k))))) for i, k in enumerate(K_TABLE))
         expect_le("QHH read back (max abs error)", err, 0.0)
         vt, wt, kt, _ = neutral_points(st["MHH"], st["KHH"], man["flight_condition"]["rho"],
-                                       interp_table(K_TABLE, qs))[0]
+                                       ts.interp_table(K_TABLE, qs))[0]
         print("  table (linear in k): V_F = %.4f m/s, omega_F = %.4f rad/s, k_F = %.6f" % (vt, wt, kt))
         expect("table V_F vs analytic (interpolation error)", vt, EXACT["speed"], 2e-3)
         expect("table omega_F vs analytic (interpolation error)", wt, EXACT["omega"], 2e-3)

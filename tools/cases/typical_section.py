@@ -517,50 +517,51 @@ def read_manifest(path):
         return tomllib.load(f)
 
 
-def neutral_points(mm, kk, rho, qfun, k_lo=1e-3, k_hi=2.0, n=2000):
-    """Flutter determinant det[K - V^2 (k^2 M + rho/2 Q(ik))] = 0 (b = 1): at each k the
-    eigenvalues of K^-1 (k^2 M + rho/2 Q) are 1/V^2; a real positive one is a neutral point.
-    Returns [(V, omega, k)] sorted by V. Branches are followed in k by nearest eigenvalue."""
+def neutral_points(mm, kk, rho, qfun, k_lo=1e-3, k_hi=2.0, n=2000, b=B):
+    """Flutter determinant det[K - V^2 (k^2/b^2 M + rho/2 Q(ik))] = 0 for any number of modes
+    (also used by goland_wing.py): at each k the eigenvalues of K^-1 (k^2/b^2 M + rho/2 Q) are
+    1/V^2; a real positive one is a neutral point. Branches are followed in k by the
+    nearest-eigenvalue assignment (over all permutations: fine for a handful of modes).
+    Returns [(V, omega, k, branch index)] sorted by V."""
+    import itertools
     import numpy as np
     kinv = np.linalg.inv(np.array(kk, dtype=float))
     mm = np.array(mm, dtype=float)
+    nm = len(mm)
 
     def eigs(k):
-        return np.linalg.eigvals(kinv @ (k * k * mm + 0.5 * rho * np.array(qfun(k), dtype=complex)))
+        return np.linalg.eigvals(kinv @ (k * k / b ** 2 * mm + 0.5 * rho * np.array(qfun(k), dtype=complex)))
 
     ks = np.geomspace(k_lo, k_hi, n)
-    prev = np.sort_complex(eigs(ks[0]))
-    tracks = [[prev[0]], [prev[1]]]
+    tracks = [list(np.sort_complex(eigs(ks[0])))]
+    perms = list(itertools.permutations(range(nm)))
     for k in ks[1:]:
-        ev = eigs(k)
-        last = [t[-1] for t in tracks]
-        if abs(ev[0] - last[0]) + abs(ev[1] - last[1]) > abs(ev[1] - last[0]) + abs(ev[0] - last[1]):
-            ev = ev[::-1]
-        tracks[0].append(ev[0])
-        tracks[1].append(ev[1])
+        ev, last = eigs(k), tracks[-1]
+        best = min(perms, key=lambda pm: sum(abs(ev[pm[j]] - last[j]) for j in range(nm)))
+        tracks.append([ev[best[j]] for j in range(nm)])
     out = []
-    for j in range(2):
-        t = tracks[j]
+    for j in range(nm):
         for i in range(len(ks) - 1):
-            if t[i].imag * t[i + 1].imag < 0 and t[i].real > 0:
-                lo, hi, ref = ks[i], ks[i + 1], t[i]
+            t0, t1 = tracks[i][j], tracks[i + 1][j]
+            if t0.imag * t1.imag < 0 and t0.real > 0:
+                lo, hi, ref = ks[i], ks[i + 1], t0
 
-                def im_of(k, ref=ref):
+                def nearest(k, ref):
                     ev = eigs(k)
                     return ev[np.argmin(abs(ev - ref))]
 
-                f_lo = im_of(lo).imag
+                f_lo = nearest(lo, ref).imag
                 for _ in range(80):
                     mid = 0.5 * (lo + hi)
-                    lam = im_of(mid)
+                    lam = nearest(mid, ref)
                     if lam.imag * f_lo > 0:
                         lo, f_lo = mid, lam.imag
                     else:
                         hi = mid
                     ref = lam
                 k = 0.5 * (lo + hi)
-                v = 1.0 / math.sqrt(im_of(k).real)
-                out.append((v, k * v / B, k))
+                v = 1.0 / math.sqrt(nearest(k, ref).real)
+                out.append((v, k * v / b, k, j))
     return sorted(out)
 
 
@@ -570,7 +571,7 @@ def flutter_point(qfun, x=X_THETA, r2=R2, sigma2=SIGMA2, mu=MU, k_hi=2.0):
     pts = neutral_points(mm, kk, rho, qfun, k_hi=k_hi)
     if not pts:
         raise SystemExit("check: no flutter point found")
-    return pts[0]
+    return pts[0][:3]
 
 
 def peters_c(n_states):
@@ -597,13 +598,13 @@ def peters_c(n_states):
 
 def interp_table(ks, qs):
     """Q(ik) of a table as aeroplant's p-k interpolates it (src/analysis/flutter.rs): linear in k,
-    Re and Im separately; constant above k_max."""
+    Re and Im separately; constant above k_max. Any matrix size (also used by goland_wing.py)."""
     def q(k):
         if k >= ks[-1]:
             return qs[-1]
         i = max(0, min(len(ks) - 2, next(n for n in range(len(ks)) if ks[n] > k) - 1))
         t = (k - ks[i]) / (ks[i + 1] - ks[i])
-        return [[qs[i][r][c] + t * (qs[i + 1][r][c] - qs[i][r][c]) for c in range(2)] for r in range(2)]
+        return [[a + t * (c - a) for a, c in zip(ra, rc)] for ra, rc in zip(qs[i], qs[i + 1])]
     return q
 
 
@@ -693,7 +694,7 @@ def check():
             # p-k on the table = flutter determinant on the interpolated table (at Re lambda = 0
             # the p-k matrix is the determinant), aeroplant's interpolation
             rho = man["flight_condition"]["rho"]
-            v, w, k = neutral_points(mm, kk, rho, interp_table(ks, qs), k_hi=ks[-1])[0]
+            v, w, k, _ = neutral_points(mm, kk, rho, interp_table(ks, qs), k_hi=ks[-1])[0]
             ex = EXACT[model]
             print("  %s: table p-k flutter U = %.5f, omega = %.5f, k = %.5f" % (dirname, v, w, k))
             expect("%s: table U_F vs analytic (interpolation error)" % dirname, v, ex["speed"], 1e-4)
