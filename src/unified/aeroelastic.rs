@@ -358,10 +358,14 @@ pub fn select_modes(case: &Case, scenario: Scenario, sel: &ElasticSelection) -> 
         }
     }
     if idx.is_empty() {
+        let hint = if scenario.has_elastic() {
+            " and no elastic mode was selected (select at least one with --elastic)"
+        } else {
+            " (use --scenario aeroelastic or quasi-steady-aeroelastic)"
+        };
         return Err(case_err(format!(
-            "scenario '{}' selects no modes: the case has no rigid-body modes{} (use --scenario aeroelastic or quasi-steady-aeroelastic)",
-            scenario.name(),
-            if scenario.has_elastic() { " and no elastic mode was selected" } else { "" }
+            "scenario '{}' selects no modes: the case has no rigid-body modes{hint}",
+            scenario.name()
         )));
     }
     Ok(idx)
