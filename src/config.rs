@@ -21,7 +21,7 @@
 //! | `spin_margin_us`, `sleep_slice_us` | > 0: the spin margin of `sleep-spin` (200) and of `slices-spin` (100, at most a quarter of the period), the slice of `slices` and `slices-spin` (100) | see left |
 //! | `allow_unstable` | bool | false |
 //! | `state_decimation` | publish every N-th step, ≥ 1 | 1 |
-//! | `[realtime]` | `sched_fifo`, `priority` (1–99), `mlockall`, `cpu` | off, 80, off, none |
+//! | `[realtime]` | `sched_fifo`, `priority` (1–99), `mlockall`, `cpu` | on ([`DEFAULT_SCHED_FIFO`]), 80, off ([`DEFAULT_MLOCKALL`]), none |
 //! | `[actuators.default]`, `[actuators.<surface>]` | `order` (2\|3), `bandwidth_rad_s`, `a0`/`a1`/`a2` (order 3), `zeta` (order 2), `min_rad`, `max_rad`, `rate_rad_s`, `trim_rad` | order 3, 20 rad/s Butterworth, ±0.349 rad, 1.047 rad/s, 0 |
 //! | `[watchdog]` | `timeout_ms` > 0, `policy` `hold-last` \| `return-to-trim` \| `zero` | 100, return-to-trim |
 //! | `[divergence]` | `max_state_norm` > 0 | 1e6 |
@@ -52,6 +52,18 @@ use crate::statespace::ContinuousModel;
 
 /// Default divergence bound on ‖x‖₂.
 pub const DEFAULT_MAX_STATE_NORM: f64 = 1e6;
+
+/// SCHED_FIFO for the real-time thread by default (best effort: without the permission, one
+/// warning and SCHED_OTHER). Measured with the bundled model at 1 kHz, free-running, 30 s on a
+/// 2-vCPU VM with zenoh and the I/O thread running: SCHED_OTHER p99.9 lateness 524 µs, max
+/// 3.6 ms, 4 deadline misses; SCHED_FIFO 80 p99.9 0.13 µs, max 0.31 ms, no miss (docs/pacing.md).
+/// A plant that steps late is a wrong plant for a controller test, so on is the default.
+pub const DEFAULT_SCHED_FIFO: bool = true;
+
+/// `mlockall` stays opt-in: with MCL_FUTURE, an unprivileged process whose RLIMIT_MEMLOCK is
+/// small gets later allocations refused once the limit is reached (a crash, not a warning), and
+/// SCHED_FIFO alone already gave the figures above.
+pub const DEFAULT_MLOCKALL: bool = false;
 
 /// A configuration error: file, optional `[section]`, key, message.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -601,9 +613,9 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
         Some(c) => return Err(ctx.err(sec, "cpu", format!("must be in 0..1024, got {c}"))),
     };
     let realtime = RealtimeSettings {
-        sched_fifo: rt.sched_fifo.unwrap_or(false),
+        sched_fifo: rt.sched_fifo.unwrap_or(DEFAULT_SCHED_FIFO),
         priority: priority as i32,
-        mlockall: rt.mlockall.unwrap_or(false),
+        mlockall: rt.mlockall.unwrap_or(DEFAULT_MLOCKALL),
         cpu,
     };
 

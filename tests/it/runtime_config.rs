@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use aeroplant::config::{load_config, parse_config, parse_config_with, Overrides};
-use aeroplant::config::{BuildError, ZenohMode};
+use aeroplant::config::{BuildError, ZenohMode, DEFAULT_MLOCKALL, DEFAULT_SCHED_FIFO};
 use aeroplant::plant::synthetic::synthetic_aircraft;
 use aeroplant::plant::ActuatorDynamics;
 use aeroplant::runtime::{Mode, OverrunPolicy, WaitStrategy, WatchdogPolicy};
@@ -64,6 +64,16 @@ fn shipped_example_config_is_valid_and_builds_a_plant() {
     assert_eq!(c.mode, Mode::FreeRunning);
     assert_eq!(c.rate_hz, 1000.0);
     assert_eq!(c.wait, WaitStrategy::default(), "the example shows the defaults");
+    // The real-time defaults: SCHED_FIFO on (best effort), mlockall opt-in; the example shows them.
+    let dir = std::env::temp_dir().join(format!("aeroplant-it-minimal-config-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let minimal = dir.join("plant.toml");
+    std::fs::write(&minimal, "rate_hz = 500.0\n").unwrap();
+    let m = load_config(&minimal).unwrap();
+    assert!(m.realtime.sched_fifo && !m.realtime.mlockall && m.realtime.priority == 80);
+    assert_eq!((m.realtime.sched_fifo, m.realtime.mlockall), (DEFAULT_SCHED_FIFO, DEFAULT_MLOCKALL));
+    assert_eq!(c.realtime, m.realtime, "the example shows the real-time defaults");
+    std::fs::remove_dir_all(&dir).unwrap();
     let syn = synthetic_aircraft(2, 1, &["elevator", "aileron"], 1);
     let p = c.build_plant(&syn.model).unwrap();
     assert_eq!(p.dt_s(), 1e-3);
