@@ -512,18 +512,8 @@ def check():
         print("--check needs numpy: bash tools/python/setup.sh, then "
               "tools/python/.venv/bin/python tools/cases/goland_wing.py --check", file=sys.stderr)
         return 2
-    failures = []
-
-    def report(what, ok, text):
-        print("  %-70s %s%s" % (what, text, "" if ok else "  FAIL"))
-        if not ok:
-            failures.append(what)
-
-    def expect(what, got, want, rel):
-        report(what, abs(got - want) <= rel * abs(want), "%.6f  (want %.6f within %.2g relative)" % (got, want, rel))
-
-    def expect_le(what, got, bound):
-        report(what, got <= bound, "%.3g  (want <= %.1g)" % (got, bound))
+    chk = ts.Checks(width=70, rel_fmt="%.2g")
+    expect, expect_le = chk.expect, chk.expect_le
 
     print("Quadrature and mode shapes")
     xs, ws = gauss_legendre(N_GAUSS)
@@ -597,12 +587,7 @@ def check():
     print("Generated files")
     with tempfile.TemporaryDirectory() as tmp:
         write_all(tmp)
-        for rel, text in outputs().items():
-            committed = os.path.join(OUT, rel)
-            same = os.path.isfile(committed) and open(committed, "rb").read() == text.encode("utf-8")
-            print("  %-64s %s" % (rel, "identical to the file in the repository" if same else "DIFFERS  FAIL"))
-            if not same:
-                failures.append(rel + " differs (rerun the generator)")
+        chk.files_match(outputs(), OUT)
         d = os.path.join(tmp, DIRNAME)
         man = ts.read_manifest(os.path.join(d, "manifest.toml"))
         st = ts.read_op4_ascii(os.path.join(d, "structure.op4"))
@@ -620,11 +605,7 @@ def check():
         print("  table (linear in k): V_F = %.4f m/s, omega_F = %.4f rad/s, k_F = %.6f" % (vt, wt, kt))
         expect("table V_F vs analytic (interpolation error)", vt, EXACT["speed"], 2e-3)
         expect("table omega_F vs analytic (interpolation error)", wt, EXACT["omega"], 2e-3)
-    if failures:
-        print("%d check(s) failed: %s" % (len(failures), "; ".join(failures)))
-        return 1
-    print("all checks passed")
-    return 0
+    return chk.verdict()
 
 
 def main():

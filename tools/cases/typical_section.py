@@ -608,6 +608,45 @@ def interp_table(ks, qs):
     return q
 
 
+class Checks:
+    """The --check bookkeeping of the case generators (also goland_wing.py): one line per check,
+    the failures collected, one verdict at the end."""
+
+    def __init__(self, width=66, rel_fmt="%.1g"):
+        self.failures, self.width, self.rel_fmt = [], width, rel_fmt
+
+    def report(self, what, ok, text):
+        print("  %-*s %s%s" % (self.width, what, text, "" if ok else "  FAIL"))
+        if not ok:
+            self.failures.append(what)
+
+    def expect(self, what, got, want, rel):
+        self.report(what, abs(got - want) <= rel * abs(want),
+                    ("%.6f  (want %.6f within " + self.rel_fmt + " relative)") % (got, want, rel))
+
+    def expect_abs(self, what, got, want, tol):
+        self.report(what, abs(got - want) <= tol, "%.6f  (want %.6f within %.1g)" % (got, want, tol))
+
+    def expect_le(self, what, got, bound):
+        self.report(what, got <= bound, "%.3g  (want <= %.1g)" % (got, bound))
+
+    def files_match(self, outputs, out_dir):
+        """Every generated file (rel path -> text) byte for byte equal to the one under out_dir."""
+        for rel, text in outputs.items():
+            committed = os.path.join(out_dir, rel)
+            same = os.path.isfile(committed) and open(committed, "rb").read() == text.encode("utf-8")
+            print("  %-64s %s" % (rel, "identical to the committed file" if same else "DIFFERS  FAIL"))
+            if not same:
+                self.failures.append(rel + " differs (rerun the generator)")
+
+    def verdict(self):
+        if self.failures:
+            print("%d check(s) failed: %s" % (len(self.failures), "; ".join(self.failures)))
+            return 1
+        print("all checks passed")
+        return 0
+
+
 def check():
     try:
         import numpy as np
@@ -615,21 +654,8 @@ def check():
         print("--check needs numpy: bash tools/python/setup.sh, then "
               "tools/python/.venv/bin/python tools/cases/typical_section.py --check", file=sys.stderr)
         return 2
-    failures = []
-
-    def report(what, ok, text):
-        print("  %-66s %s%s" % (what, text, "" if ok else "  FAIL"))
-        if not ok:
-            failures.append(what)
-
-    def expect(what, got, want, rel):
-        report(what, abs(got - want) <= rel * abs(want), "%.6f  (want %.6f within %.1g relative)" % (got, want, rel))
-
-    def expect_abs(what, got, want, tol):
-        report(what, abs(got - want) <= tol, "%.6f  (want %.6f within %.1g)" % (got, want, tol))
-
-    def expect_le(what, got, bound):
-        report(what, got <= bound, "%.3g  (want <= %.1g)" % (got, bound))
+    chk = Checks()
+    expect, expect_abs, expect_le = chk.expect, chk.expect_abs, chk.expect_le
 
     print("Theodorsen's function")
     # scipy.special.hankel2 (scipy 1.17.1), H1 / (H1 + i H0) at these k:
@@ -665,12 +691,7 @@ def check():
     print("Generated files")
     with tempfile.TemporaryDirectory() as tmp:
         write_all(tmp)
-        for rel, text in outputs().items():
-            committed = os.path.join(OUT, rel)
-            same = os.path.isfile(committed) and open(committed, "rb").read() == text.encode("utf-8")
-            print("  %-64s %s" % (rel, "identical to the committed file" if same else "DIFFERS  FAIL"))
-            if not same:
-                failures.append(rel + " differs (rerun the generator)")
+        chk.files_match(outputs(), OUT)
         roger = np.array(jones_roger(), dtype=complex)
         for dirname, model, ks in CASES:
             d = os.path.join(tmp, dirname)
@@ -699,11 +720,7 @@ def check():
             print("  %s: table p-k flutter U = %.5f, omega = %.5f, k = %.5f" % (dirname, v, w, k))
             expect("%s: table U_F vs analytic (interpolation error)" % dirname, v, ex["speed"], 1e-4)
             expect("%s: table omega_F vs analytic (interpolation error)" % dirname, w, ex["omega"], 1e-4)
-    if failures:
-        print("%d check(s) failed: %s" % (len(failures), "; ".join(failures)))
-        return 1
-    print("all checks passed")
-    return 0
+    return chk.verdict()
 
 
 def main():
