@@ -22,8 +22,15 @@ use serde::Deserialize;
 const CASE_TIMEOUT: Duration = Duration::from_secs(60);
 
 /// Minimum number of error cases per kind.
-const MIN_PER_KIND: &[(&str, usize)] =
-    &[("manifest", 6), ("derivatives", 6), ("plant-config", 6), ("op4", 8), ("artifact", 2), ("unstable-model", 1)];
+const MIN_PER_KIND: &[(&str, usize)] = &[
+    ("manifest", 6),
+    ("derivatives", 6),
+    ("plant-config", 6),
+    ("op4", 8),
+    ("artifact", 2),
+    ("unstable-model", 1),
+    ("gust-sensor", 4),
+];
 const MIN_ERROR_CASES: usize = 40;
 
 #[derive(Debug, Deserialize)]
@@ -210,9 +217,16 @@ fn fixtures_to_cover() -> BTreeSet<String> {
     }
     let mut out = BTreeSet::new();
     walk(&fixture_dir(), &mut out);
-    // Not inputs of a case: the table, its README, the generator, and the shared OP4 files of
+    // Not inputs of a case: the table, its README, the generators, and the shared OP4 files of
     // the two-mode case (read by every op4/* case and the positive control).
-    for f in ["cases.toml", "README.md", "gen_op4.py", "op4/common/structure.op4", "op4/common/aero.op4"] {
+    for f in [
+        "cases.toml",
+        "README.md",
+        "gen_op4.py",
+        "gen_gust_sensors.py",
+        "op4/common/structure.op4",
+        "op4/common/aero.op4",
+    ] {
         out.remove(&format!("tests/fixtures/bad_inputs/{f}"));
     }
     out
