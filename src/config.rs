@@ -4,7 +4,7 @@
 //! the file and the key, e.g. `plant.toml: [actuators.aileron_L] bandwidth_rad_s: must be > 0,
 //! got -3`, or the flag when the value came from the command line (`--mode: expected ...`).
 //!
-//! Owns no behaviour: it only turns text into [`PlantConfig`], from which the plant options,
+//! Owns no behaviour: it only turns text into [`PlantSpec`], from which the plant options,
 //! actuator specs, runtime settings ([`RuntimeSettings`]: the runtime knows nothing of this
 //! file), recorder settings and transport settings are derived.
 //!
@@ -50,20 +50,10 @@ use crate::runtime::{
 };
 use crate::statespace::ContinuousModel;
 
-/// Default divergence bound on ‖x‖₂.
-pub const DEFAULT_MAX_STATE_NORM: f64 = 1e6;
-
-/// SCHED_FIFO for the real-time thread by default (best effort: without the permission, one
-/// warning and SCHED_OTHER). Measured with the bundled model at 1 kHz, free-running, 30 s on a
-/// 2-vCPU VM with zenoh and the I/O thread running: SCHED_OTHER p99.9 lateness 524 µs, max
-/// 3.6 ms, 4 deadline misses; SCHED_FIFO 80 p99.9 0.13 µs, max 0.31 ms, no miss (docs/pacing.md).
-/// A plant that steps late is a wrong plant for a controller test, so on is the default.
-pub const DEFAULT_SCHED_FIFO: bool = true;
-
-/// `mlockall` stays opt-in: with MCL_FUTURE, an unprivileged process whose RLIMIT_MEMLOCK is
-/// small gets later allocations refused once the limit is reached (a crash, not a warning), and
-/// SCHED_FIFO alone already gave the figures above.
-pub const DEFAULT_MLOCKALL: bool = false;
+use crate::defaults as d;
+pub use crate::defaults::{
+    MAX_STATE_NORM as DEFAULT_MAX_STATE_NORM, MLOCKALL as DEFAULT_MLOCKALL, SCHED_FIFO as DEFAULT_SCHED_FIFO,
+};
 
 /// A configuration error: file, optional `[section]`, key, message.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -236,7 +226,7 @@ pub struct ActuatorSettings {
 
 /// The validated configuration.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlantConfig {
+pub struct PlantSpec {
     /// File name used in messages (e.g. `plant.toml`).
     pub source: String,
     pub plant_id: String,
@@ -255,7 +245,7 @@ pub struct PlantConfig {
     pub recording: RecorderSettings,
     pub transports: TransportSettings,
     /// `[turbulence]` and `[[gust]]`: what the plant flies through (needs a model with gust
-    /// inputs). Checked against the model and the trim airspeed by [`PlantConfig::gust_input`].
+    /// inputs). Checked against the model and the trim airspeed by [`PlantSpec::gust_input`].
     pub disturbance: crate::disturbance::DisturbanceConfig,
 }
 
@@ -437,7 +427,7 @@ fn merge(base: &RawActuator, o: &RawActuator) -> RawActuator {
 
 fn actuator_spec(ctx: &Ctx, section: &str, r: &RawActuator) -> Result<ActuatorSpec, ConfigError> {
     let s = Some(section);
-    let order = r.order.unwrap_or(3);
+    let order = r.order.unwrap_or(d::ACTUATOR_ORDER);
     let coeffs = [("a0", r.a0), ("a1", r.a1), ("a2", r.a2)];
     let any_coeff = coeffs.iter().any(|(_, v)| v.is_some());
     let dynamics = match order {
@@ -479,7 +469,7 @@ fn actuator_spec(ctx: &Ctx, section: &str, r: &RawActuator) -> Result<ActuatorSp
         return Err(ctx.err(s, "max_rad", format!("must be > min_rad ({min}), got {max}")));
     }
     let rate = positive(ctx, s, "rate_rad_s", r.rate_rad_s.unwrap_or(DEFAULT_RATE_RAD_S))?;
-    let trim = finite(ctx, s, "trim_rad", r.trim_rad.unwrap_or(0.0))?;
+    let trim = finite(ctx, s, "trim_rad", r.trim_rad.unwrap_or(d::ACTUATOR_TRIM_RAD))?;
     if trim < min || trim > max {
         return Err(ctx.err(s, "trim_rad", format!("must lie within [min_rad, max_rad] = [{min}, {max}], got {trim}")));
     }
@@ -518,7 +508,7 @@ fn parse_error(file: &str, text: &str, e: &toml::de::Error) -> ConfigError {
 
 /// Parses and validates config text. `file` names the source in messages (use the file name,
 /// e.g. `plant.toml`); relative paths in the file are resolved against `base_dir`.
-pub fn parse_config(text: &str, file: &str, base_dir: &Path) -> Result<PlantConfig, ConfigError> {
+pub fn parse_config(text: &str, file: &str, base_dir: &Path) -> Result<PlantSpec, ConfigError> {
     parse_config_with(text, file, base_dir, &Overrides::default())
 }
 
@@ -528,8 +518,40 @@ pub fn parse_config_with(
     file: &str,
     base_dir: &Path,
     overrides: &Overrides,
-) -> Result<PlantConfig, ConfigError> {
+) -> Result<PlantSpec, ConfigError> {
     let raw: RawConfig = toml::from_str(text).map_err(|e| parse_error(file, text, &e))?;
+    from_raw(raw, file, base_dir, overrides)
+}
+
+/// The name of the built-in configuration in messages.
+pub const BUILTIN_SOURCE: &str = "<built-in defaults>";
+
+/// The plant spec when no configuration file is given (`aeroplant run`, `simulate`, `fmu`
+/// without `--config`): every default of [`crate::defaults`], the step rate
+/// [`crate::defaults::RATE_HZ`] and both transports on
+/// ([`crate::defaults::RUN_WITHOUT_FILE_TRANSPORTS`]), with `overrides` applied as for a file.
+pub fn builtin_with(overrides: &Overrides) -> Result<PlantSpec, ConfigError> {
+    let on = Some(d::RUN_WITHOUT_FILE_TRANSPORTS);
+    let raw = RawConfig {
+        rate_hz: Some(d::RATE_HZ),
+        transports: Some(RawTransports {
+            zenoh: Some(RawZenoh { enabled: on, ..Default::default() }),
+            iceoryx2: Some(RawIceoryx2 { enabled: on }),
+        }),
+        ..Default::default()
+    };
+    from_raw(raw, BUILTIN_SOURCE, Path::new("."), overrides)
+}
+
+/// A configuration file at `path`, or the built-in one ([`builtin_with`]) when `None`.
+pub fn load_or_builtin(path: Option<&Path>, overrides: &Overrides) -> Result<PlantSpec, ConfigError> {
+    match path {
+        Some(p) => load_config_with(p, overrides),
+        None => builtin_with(overrides),
+    }
+}
+
+fn from_raw(raw: RawConfig, file: &str, base_dir: &Path, overrides: &Overrides) -> Result<PlantSpec, ConfigError> {
     if *overrides == Overrides::default() {
         return validate(raw, Ctx { file, flags: Vec::new() }, base_dir);
     }
@@ -542,10 +564,10 @@ pub fn parse_config_with(
 }
 
 /// Raw configuration → typed settings: every check and every default.
-fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig, ConfigError> {
+fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantSpec, ConfigError> {
     let file = ctx.file;
 
-    let plant_id = raw.plant_id.unwrap_or_else(|| "plant0".to_string());
+    let plant_id = raw.plant_id.unwrap_or_else(|| d::PLANT_ID.to_string());
     check_plant_id(&ctx, &plant_id)?;
     let model = match raw.model {
         Some(m) if m.trim().is_empty() => return Err(ctx.err(None, "model", "must be a non-empty path")),
@@ -554,23 +576,20 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
     };
     let rate_hz = raw.rate_hz.ok_or_else(|| ctx.err(None, "rate_hz", "missing (required)"))?;
     let rate_hz = positive(&ctx, None, "rate_hz", rate_hz)?;
-    if rate_hz > 1e6 {
-        return Err(ctx.err(None, "rate_hz", format!("must be ≤ 1e6, got {rate_hz}")));
+    if rate_hz > d::MAX_RATE_HZ {
+        return Err(ctx.err(None, "rate_hz", format!("must be ≤ {:e}, got {rate_hz}", d::MAX_RATE_HZ)));
     }
     let mode = match raw.mode.as_deref() {
-        None => Mode::FreeRunning,
+        None => d::MODE,
         Some(m) => one_of(&ctx, None, "mode", m, &Mode::ALL.map(|m| (m.as_str(), m)))?,
     };
-    let overrun_policy = match raw.overrun_policy.as_deref() {
-        None => OverrunPolicy::Skip,
-        Some(m) => one_of(
-            &ctx,
-            None,
-            "overrun_policy",
-            m,
-            &[("skip", OverrunPolicy::Skip), ("catch-up", OverrunPolicy::CatchUp), ("fault", OverrunPolicy::Fault)],
-        )?,
-    };
+    let overrun_policy = one_of(
+        &ctx,
+        None,
+        "overrun_policy",
+        raw.overrun_policy.as_deref().unwrap_or(d::OVERRUN_POLICY),
+        &OverrunPolicy::ALL.map(|p| (p.as_str(), p)),
+    )?;
     let margin_us = |default_ns: u64| {
         positive(&ctx, None, "spin_margin_us", raw.spin_margin_us.unwrap_or(default_ns as f64 * 1e-3))
     };
@@ -593,17 +612,18 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
             },
         ),
     ];
-    let wait =
-        one_of(&ctx, None, "wait", raw.wait.as_deref().unwrap_or(WaitStrategy::default().as_str()), &strategies)?;
+    let wait = one_of(&ctx, None, "wait", raw.wait.as_deref().unwrap_or(d::WAIT), &strategies)?;
     let state_decimation = match raw.state_decimation {
-        None => 1,
+        None => d::STATE_DECIMATION,
         Some(d) if (1..=u32::MAX as i64).contains(&d) => d as u32,
         Some(d) => return Err(ctx.err(None, "state_decimation", format!("must be ≥ 1, got {d}"))),
     };
 
     let rt = raw.realtime.unwrap_or_default();
     let sec = Some("realtime");
-    let priority = rt.priority.unwrap_or(80);
+    let priority = rt.priority.map_or(Ok(d::SCHED_PRIORITY), |p| {
+        i32::try_from(p).map_err(|_| ctx.err(sec, "priority", format!("must be in 1..=99, got {p}")))
+    })?;
     if !(1..=99).contains(&priority) {
         return Err(ctx.err(sec, "priority", format!("must be in 1..=99, got {priority}")));
     }
@@ -614,7 +634,7 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
     };
     let realtime = RealtimeSettings {
         sched_fifo: rt.sched_fifo.unwrap_or(DEFAULT_SCHED_FIFO),
-        priority: priority as i32,
+        priority,
         mlockall: rt.mlockall.unwrap_or(DEFAULT_MLOCKALL),
         cpu,
     };
@@ -630,21 +650,14 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
 
     let wd = raw.watchdog.unwrap_or_default();
     let sec = Some("watchdog");
-    let timeout_ms = positive(&ctx, sec, "timeout_ms", wd.timeout_ms.unwrap_or(100.0))?;
-    let policy = match wd.policy.as_deref() {
-        None => WatchdogPolicy::ReturnToTrim,
-        Some(p) => one_of(
-            &ctx,
-            sec,
-            "policy",
-            p,
-            &[
-                ("hold-last", WatchdogPolicy::HoldLast),
-                ("return-to-trim", WatchdogPolicy::ReturnToTrim),
-                ("zero", WatchdogPolicy::Zero),
-            ],
-        )?,
-    };
+    let timeout_ms = positive(&ctx, sec, "timeout_ms", wd.timeout_ms.unwrap_or(d::WATCHDOG_TIMEOUT_MS))?;
+    let policy = one_of(
+        &ctx,
+        sec,
+        "policy",
+        wd.policy.as_deref().unwrap_or(d::WATCHDOG_POLICY),
+        &WatchdogPolicy::ALL.map(|p| (p.as_str(), p)),
+    )?;
     let watchdog = WatchdogSettings { timeout_ns: (timeout_ms * 1e6).round() as u64, policy };
 
     let dv = raw.divergence.unwrap_or_default();
@@ -654,7 +667,7 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
     let rec = raw.recording.unwrap_or_default();
     let sec = Some("recording");
     let ring_rows = match rec.ring_capacity {
-        None => 8192,
+        None => d::RING_ROWS,
         Some(c) if (1..=10_000_000).contains(&c) => c as usize,
         Some(c) => return Err(ctx.err(sec, "ring_capacity", format!("must be in 1..=10000000 rows, got {c}"))),
     };
@@ -711,7 +724,7 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
     let transports =
         TransportSettings { zenoh, iceoryx2_enabled: tr.iceoryx2.and_then(|i| i.enabled).unwrap_or(false) };
 
-    Ok(PlantConfig {
+    Ok(PlantSpec {
         source: file.to_string(),
         plant_id,
         model,
@@ -719,7 +732,7 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
         mode,
         overrun_policy,
         wait,
-        allow_unstable: raw.allow_unstable.unwrap_or(false),
+        allow_unstable: raw.allow_unstable.unwrap_or(d::ALLOW_UNSTABLE),
         state_decimation,
         realtime,
         actuators: ActuatorSettings { default, per_surface },
@@ -735,12 +748,12 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantConfig
 }
 
 /// Reads and validates a config file (messages name it by its file name).
-pub fn load_config(path: &Path) -> Result<PlantConfig, ConfigError> {
+pub fn load_config(path: &Path) -> Result<PlantSpec, ConfigError> {
     load_config_with(path, &Overrides::default())
 }
 
 /// [`load_config`] with command-line [`Overrides`] applied before validation.
-pub fn load_config_with(path: &Path, overrides: &Overrides) -> Result<PlantConfig, ConfigError> {
+pub fn load_config_with(path: &Path, overrides: &Overrides) -> Result<PlantSpec, ConfigError> {
     let file = path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string());
     let text = std::fs::read_to_string(path)
         .map_err(|e| ConfigError::Io { file: path.display().to_string(), message: e.to_string() })?;
@@ -748,7 +761,7 @@ pub fn load_config_with(path: &Path, overrides: &Overrides) -> Result<PlantConfi
     parse_config_with(&text, &file, &base, overrides)
 }
 
-impl PlantConfig {
+impl PlantSpec {
     pub fn dt_s(&self) -> f64 {
         1.0 / self.rate_hz
     }
@@ -810,7 +823,7 @@ impl PlantConfig {
     }
 }
 
-/// [`PlantConfig::build_plant`] failure.
+/// [`PlantSpec::build_plant`] failure.
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
     #[error(transparent)]

@@ -32,7 +32,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 
 use crate::artifact::ModelArtifact;
-use crate::config::{load_config_with, parse_config_with, Overrides, PlantConfig};
+use crate::config::{load_config_with, Overrides, PlantSpec};
 use crate::runtime::record::{RecordLayout, RecordSummary, RecorderHandle};
 use crate::runtime::{start_recorder, Io, Mode, MonotonicClock, RunEnd, RunReport, Runtime};
 use crate::spec::ModelOptions;
@@ -101,10 +101,10 @@ pub struct RunArgs {
     #[arg(long)]
     pub mcap: Option<PathBuf>,
     /// Status publications per second (zenoh).
-    #[arg(long, default_value_t = 4.0)]
+    #[arg(long, default_value_t = crate::defaults::STATUS_PUBLISH_HZ)]
     pub status_hz: f64,
     /// Longest wait for the runtime to answer a Control request, ms.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = crate::defaults::CONTROL_TIMEOUT_MS)]
     pub control_timeout_ms: u64,
     /// Build the plant even if it is unstable.
     #[arg(long)]
@@ -188,7 +188,7 @@ pub fn bundled_model() -> Result<(ModelArtifact, PathBuf)> {
     let built = (|| -> Result<_> {
         let l = crate::spec::load(&case)?;
         let b = crate::spec::build(&l, &spec)?;
-        Ok((crate::spec::artifact(&case, &l, &b), crate::cli::model_args::fit_notes(&b)))
+        Ok((crate::spec::artifact(&case, &l, &b), b.notes()))
     })();
     let (a, notes) = built.context("assembling the bundled male-uav model")?;
     if let Some(dir) = cache.parent() {
@@ -227,16 +227,13 @@ pub fn fit_summary(a: &ModelArtifact) -> Option<aeroplant_proto::FitSummary> {
 /// The configuration the daemon runs with (file + CLI overrides) and where it came from.
 #[derive(Debug, Clone)]
 pub struct Resolved {
-    pub config: PlantConfig,
+    pub config: PlantSpec,
     /// None: built-in defaults.
     pub config_file: Option<PathBuf>,
     pub zenoh: bool,
     pub iox2: bool,
     pub iox2_settings: Iox2Settings,
 }
-
-/// The built-in configuration when there is no file: every default, both transports on.
-const BUILTIN: &str = "rate_hz = 1000.0\n[transports.zenoh]\nenabled = true\n[transports.iceoryx2]\nenabled = true\n";
 
 impl RunArgs {
     /// The flags that override the configuration file (validated with it, in [`crate::config`]).
@@ -270,16 +267,14 @@ impl RunArgs {
 /// The plant configuration `aeroplant run` uses, with `o` applied and validated: `config`, else
 /// `config/plant.toml` of the source tree if present, else the built-in defaults; and the file
 /// it came from. `aeroplant foxglove` finds the plant it follows the same way.
-pub fn load_run_config(config: Option<&Path>, o: &Overrides) -> Result<(PlantConfig, Option<PathBuf>)> {
+pub fn load_run_config(config: Option<&Path>, o: &Overrides) -> Result<(PlantSpec, Option<PathBuf>)> {
     let default_file = source_dir().join("config/plant.toml");
     Ok(match config {
         Some(p) => (load_config_with(p, o).map_err(|e| anyhow!("{e}"))?, Some(p.to_path_buf())),
         None if default_file.is_file() => {
             (load_config_with(&default_file, o).map_err(|e| anyhow!("{e}"))?, Some(default_file))
         }
-        None => {
-            (parse_config_with(BUILTIN, "<built-in defaults>", &source_dir(), o).map_err(|e| anyhow!("{e}"))?, None)
-        }
+        None => (crate::config::builtin_with(o).map_err(|e| anyhow!("{e}"))?, None),
     })
 }
 
@@ -313,7 +308,7 @@ pub fn resolve(args: &RunArgs) -> Result<Resolved> {
 /// Loads the model the configuration asks for (see the module docs for the bundled fallback).
 ///
 /// Returns the artifact, its path, and whether it is the bundled model.
-pub fn load_model(args: &RunArgs, cfg: &PlantConfig) -> Result<(ModelArtifact, PathBuf)> {
+pub fn load_model(args: &RunArgs, cfg: &PlantSpec) -> Result<(ModelArtifact, PathBuf)> {
     let path = args.model.clone().or_else(|| cfg.model.clone());
     match path {
         Some(p) if p.exists() => Ok((ModelArtifact::read(&p)?, p)),
@@ -415,11 +410,9 @@ impl Daemon {
         let wire = Arc::new(wire);
 
         let mut settings = cfg.runtime_settings();
-        settings.status_every = match cfg.mode {
-            // Every step: a controller sees current counters right after its step.
-            Mode::Lockstep => 1,
-            _ => ((cfg.rate_hz / 20.0).round() as u64).max(1),
-        };
+        // Lockstep: every step, so a controller sees its own step's counters right after it;
+        // otherwise the runtime's default cadence (defaults::STATUS_STORE_HZ).
+        settings.status_every = if cfg.mode == Mode::Lockstep { 1 } else { 0 };
 
         let mut recorder = None;
         let mut producer = None;

@@ -146,7 +146,7 @@ impl FmuSetup {
         PlantOptions { dt_s: self.dt_s, allow_unstable: self.allow_unstable, max_state_norm: self.max_state_norm }
     }
 
-    /// Builds the plant (the same [`DiscretePlant::new`] call as `PlantConfig::build_plant`).
+    /// Builds the plant (the same [`DiscretePlant::new`] call as `PlantSpec::build_plant`).
     pub fn build_plant(&self, model: &ContinuousModel) -> Result<DiscretePlant, PlantError> {
         if self.actuators.len() != model.surfaces.len()
             || self.actuators.iter().zip(&model.surfaces).any(|(a, s)| a.surface != *s)

@@ -22,6 +22,7 @@ pub mod config;
 pub mod conventions;
 #[cfg(feature = "transports")]
 pub mod daemon;
+pub mod defaults;
 pub mod disturbance;
 pub mod fmu;
 pub mod io;

@@ -132,6 +132,9 @@ enum Command {
     },
     /// Flutter/divergence sweep (RFA state space or p-k), modes tracked by eigenvector correlation.
     Flutter(aeroplant::cli::flutter::FlutterArgs),
+    /// Doublet-lattice method: the panel AIC Q_jj(k) (PANELS.json -o AIC.npz|AIC.op4) or a case's
+    /// QHH/QHC/QHG tables from its dlm/ panel model (CASE_DIR --generalize).
+    Dlm(aeroplant::cli::dlm::DlmArgs),
     /// Run the plant daemon: steps the model at a fixed rate (or in lockstep) and serves it over zenoh / iceoryx2.
     Run(aeroplant::daemon::RunArgs),
     /// Live view: a Foxglove WebSocket server following a running plant over zenoh (states,
@@ -176,7 +179,10 @@ fn run(cli: Cli) -> Result<()> {
             emit(&text)?;
         }
         Command::Fit { case_dir, model, entries, plot, json } => {
-            let (prep, rows, cols) = fit::fit_case(&case_dir.unwrap_or_else(bundled_case), &model)?;
+            let (prep, gate, rows, cols) = fit::fit_case(&case_dir.unwrap_or_else(bundled_case), &model)?;
+            for w in &gate.warnings {
+                eprintln!("aeroplant: warning: {w}");
+            }
             if let Some(png) = plot {
                 let e = match entries {
                     Some(spec) => fit::parse_entries(&spec, &rows, &cols)?,
@@ -187,10 +193,11 @@ fn run(cli: Cli) -> Result<()> {
             let text = if json {
                 let mut v = serde_json::to_value(&prep.report)?;
                 v["fit_choices"] = serde_json::to_value(&prep.physics)?;
+                v["gate"] = serde_json::to_value(&gate)?;
                 serde_json::to_string_pretty(&v)? + "\n"
             } else {
                 let choices = prep.physics.as_ref().map(|p| p.to_text()).unwrap_or_default();
-                choices + &prep.report.to_text(&rows, &cols)
+                choices + &prep.report.to_text(&rows, &cols) + &gate.summary() + "\n"
             };
             emit(&text)?;
         }
@@ -246,6 +253,7 @@ fn run(cli: Cli) -> Result<()> {
             emit(&text)?;
         }
         Command::Flutter(args) => emit(&aeroplant::cli::flutter::run(&args)?)?,
+        Command::Dlm(args) => emit(&aeroplant::cli::dlm::run(&args)?)?,
         Command::Run(args) => aeroplant::daemon::run_cli(&args)?,
         Command::Foxglove(args) => aeroplant::bridge::args::run_cli(&args)?,
     }

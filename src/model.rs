@@ -154,10 +154,10 @@ pub struct Case {
     /// True when the manifest had no modes/structure/aero sections.
     pub derivatives_only: bool,
     /// Raw, not yet loaded structure and aero sections (used by the RFA path).
-    pub structure: Option<crate::io::case::StructureSpec>,
-    pub aero: Option<crate::io::case::AeroSpec>,
+    pub structure: Option<StructureSpec>,
+    pub aero: Option<AeroSpec>,
     /// `[[sensors]]` (mode shapes loaded by the RFA path).
-    pub sensors: Vec<crate::io::case::SensorSpec>,
+    pub sensors: Vec<SensorSpec>,
     /// SHA-256 of the case's input files (manifest, derivatives, referenced matrices), hex.
     pub content_hash: String,
 }
@@ -173,4 +173,63 @@ impl Case {
         self.modes.len() >= 6
             && self.modes[..6].iter().zip(RIGID_MODE_NAMES).all(|(m, n)| m.kind == ModeKind::Rigid && m.name == n)
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Validated structure / aero specifications (parsed by `crate::io::case`)
+// ---------------------------------------------------------------------------------------------
+
+/// `[structure]`: where the generalized structural matrices live.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct StructureSpec {
+    pub file: std::path::PathBuf,
+    pub matrices: Vec<String>,
+    pub n_modes: Option<usize>,
+    pub n_rigid: Option<usize>,
+    pub n_elastic: Option<usize>,
+    pub damping_zeta: Option<f64>,
+}
+
+/// One Mach number's tabulated Q(ik) blocks.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct AeroMachSet {
+    pub label: String,
+    pub mach: f64,
+    pub k: Vec<f64>,
+    pub qhh_names: Vec<String>,
+    pub qhc_names: Vec<String>,
+    /// Gust-column matrices Q_hG(ik), one per k (empty without `[aero.gust]`).
+    pub qhg_names: Vec<String>,
+}
+
+/// `[aero]`: tabulated generalized aerodynamic forces.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct AeroSpec {
+    pub file: std::path::PathBuf,
+    pub sign: crate::conventions::AeroSign,
+    /// The primary Mach set (the `[aero]` table itself) first, then `[aero.<label>]` sets.
+    pub sets: Vec<AeroMachSet>,
+    /// `[aero.gust]`: the gust columns, when the case has them.
+    pub gust: Option<GustSpec>,
+}
+
+/// `[aero.gust]`: generalized forces per unit gust angle, Q_hG(ik) (n_modes × n_axes complex
+/// per k, same k list and sign as Q_hh), in `file`; the per-k matrix names of the primary set
+/// are `qhg_names`, other Mach sets give their own `qhg_names`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct GustSpec {
+    pub file: std::path::PathBuf,
+    /// Column meaning, in column order.
+    pub axes: Vec<GustAxis>,
+}
+
+/// `[[sensors]]`: a point of the structure whose motion per modal coordinate is the real 6 ×
+/// n_modes matrix `matrix` of `file` (rows ux, uy, uz in m and rx, ry, rz in rad, body axes).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SensorSpec {
+    pub name: String,
+    pub file: std::path::PathBuf,
+    pub matrix: String,
+    /// Body axes from the c.g., m (informational: the matrix carries the geometry).
+    pub position_body_m: Option<[f64; 3]>,
 }

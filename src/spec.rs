@@ -267,6 +267,21 @@ impl ModelSpec {
         }
     }
 
+    /// The scenario for `case` and `purpose`: the one rule every command uses.
+    pub fn scenario_for_purpose(&self, case: &Case, purpose: Purpose) -> Result<Scenario, SpecError> {
+        match purpose {
+            Purpose::Model => Ok(self.scenario_for(case)),
+            Purpose::Flutter if !self.scenario_given => Ok(Scenario::Aeroelastic),
+            Purpose::Flutter if self.scenario == Scenario::FlightDynamics => Err(bad(
+                "--scenario",
+                "flight-dynamics (rigid body, quasi-steady) has nothing to flutter; flutter takes aeroelastic \
+                 (the default), quasi-steady-aeroelastic or full-frequency"
+                    .into(),
+            )),
+            Purpose::Flutter => Ok(self.scenario),
+        }
+    }
+
     /// Index of the Mach set in the case's tables.
     pub fn mach_index(&self, mats: &CaseMatrices) -> Result<usize, SpecError> {
         match &self.mach_set {
@@ -315,6 +330,40 @@ pub struct Built {
     pub gate: Option<GateReport>,
 }
 
+impl Built {
+    /// The fit's choices and the gate's verdict, for stderr (one line each, plus the warnings).
+    pub fn notes(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if let Some(p) = &self.result.physics {
+            out.extend(p.to_text().lines().map(|l| format!("aeroplant: {l}")));
+        }
+        if let Some(g) = &self.result.gust_fit {
+            out.push(format!(
+                "aeroplant: gust columns ({}): fitted on the same lag roots, max error in range {:.3e}",
+                g.axes.join(", "),
+                g.max_k_error
+            ));
+        }
+        if let Some(g) = &self.gate {
+            out.push(format!("aeroplant: {}", g.summary()));
+            for w in &g.warnings {
+                out.push(format!("aeroplant: warning: {w}"));
+            }
+        }
+        out
+    }
+}
+
+/// What a model is built for: the scenario rule differs only in its default.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Purpose {
+    /// `assemble`, `analyze`, `fit`, `study`, `run`: see [`ModelSpec::scenario_for`].
+    Model,
+    /// `flutter`: needs elastic modes or lag states, so the default is `aeroelastic`, and an
+    /// explicit `flight-dynamics` (rigid, quasi-steady: nothing that can flutter) is refused.
+    Flutter,
+}
+
 /// Assemble `scenario`/`elastic` of a loaded case with the spec's fit options, at the case's
 /// flight condition, and gate it (the gate runs when there is a fit).
 pub fn build_with(
@@ -356,13 +405,26 @@ pub fn build_with(
             Ok(Built { result, prepared: None, gate: None })
         }
         Some(mats) => {
-            let v = l.case.flight.v;
-            let speeds = gate::plant_speeds(spec.v_min.unwrap_or(v).min(v), v);
-            let (prep, report) = prepare_gated(l, mats, spec, scenario, elastic, &speeds, l.case.flight.rho)?;
+            let (prep, report) = fit_gated(l, mats, spec, scenario, elastic)?;
             let result = aeroelastic::finish(&l.case, &prep, &l.case.flight)?;
             Ok(Built { result, prepared: Some(prep), gate: Some(report) })
         }
     }
+}
+
+/// The fit of `scenario`/`elastic` that [`build_with`] assembles (and `aeroplant fit`
+/// reports): gated at the plant speeds from V_min (the spec's, else the case's V) to the case's
+/// V, at the case's density.
+pub fn fit_gated(
+    l: &Loaded,
+    mats: &CaseMatrices,
+    spec: &ModelSpec,
+    scenario: Scenario,
+    elastic: ElasticSelection,
+) -> Result<(Prepared, GateReport), SpecError> {
+    let v = l.case.flight.v;
+    let speeds = gate::plant_speeds(spec.v_min.unwrap_or(v).min(v), v);
+    prepare_gated(l, mats, spec, scenario, elastic, &speeds, l.case.flight.rho)
 }
 
 /// Roger lag counts the gate chooses from when the count is not given.

@@ -10,8 +10,8 @@ use aeroplant::plant::{ActuatorDynamics, ActuatorSpec, DiscretePlant, PlantOptio
 use aeroplant::runtime::io::{loopback, NoControl};
 use aeroplant::runtime::record::{start_recorder, RecordLayout, RecorderSettings};
 use aeroplant::runtime::{
-    CommandSource, ControlOp, ControlRequest, FixedStr, IncomingCommand, Io, MockClock, Mode, OutgoingState, Runtime,
-    RuntimeSettings, StateSink,
+    CommandSource, ControlOp, ControlRequest, FixedStr, IncomingCommand, Io, MockClock, Mode, OutgoingState,
+    RealtimeSettings, Runtime, RuntimeSettings, StateSink,
 };
 
 struct Counting;
@@ -124,7 +124,10 @@ fn runtime_loops_do_not_allocate() {
         let layout = RecordLayout::from_plant(&p, "alloc");
         let rs = RecorderSettings { csv: Some(dir.join("r.csv")), mcap: Some(dir.join("r.mcap")), ring_rows: 1 << 14 };
         let (prod, handle) = start_recorder(&rs, &layout).unwrap();
-        let settings = RuntimeSettings { mode, status_every: 100, ..Default::default() };
+        // The real-time setup (SCHED_FIFO by default) runs once before the loop and reports what
+        // it applied in strings; the loop is what must not allocate, so it is off here.
+        let settings =
+            RuntimeSettings { mode, status_every: 100, realtime: RealtimeSettings::OFF, ..Default::default() };
         let clock = MockClock::new(1_000_000);
         let mut rt = Runtime::new(p, settings, clock).unwrap();
         rt.attach_recorder(prod);
@@ -242,4 +245,165 @@ fn gust_input_and_plant_steps_do_not_allocate() {
     });
     assert_eq!(count_n, 0, "gust input + plant steps allocated {count_n} times");
     assert!(sum.is_finite() && sum != 0.0);
+}
+
+/// The state sink under test (the command sources of both transports are polled in every run).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Sink {
+    Zenoh,
+    Iceoryx2,
+}
+
+/// Outcome of one run of the runtime loop through the real transports' adapters.
+struct RealRun {
+    allocations: u64,
+    steps: u64,
+    zenoh_states_received: u64,
+}
+
+/// The runtime loop on this thread with the daemon's real state sinks and command sources
+/// (zenoh and iceoryx2, the adapters `aeroplant run` gives its real-time thread), a zenoh
+/// subscriber in this process so the zenoh sink has a match and really publishes, and, in
+/// lockstep, an in-process controller answering each state. Only this thread's allocations count
+/// (the transports' own threads and the subscriber's callbacks run elsewhere).
+fn run_through_real_transports(mode: Mode, sink: Sink, port: u16) -> RealRun {
+    use aeroplant::config::{ZenohMode, ZenohSettings};
+    use aeroplant::transport::{control, iox2, zenoh as zt, Fanout, Wire};
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::Arc;
+    use zenoh::Wait;
+
+    let tag = format!("alloc{}{:?}{:?}", std::process::id(), mode, sink).to_lowercase();
+    let p = plant();
+    let keys = aeroplant_proto::keys::PlantKeys::new(&tag).unwrap();
+    let wire = Arc::new(Wire::new(keys.clone(), &p, mode, "alloc-test").unwrap());
+    let (broker, mut port_ctl) = control::channel(wire.clone(), std::time::Duration::from_secs(1));
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let zs =
+        ZenohSettings { enabled: true, mode: ZenohMode::Peer, listen: vec![endpoint.clone()], ..Default::default() };
+    let (zc, zsink, zh) = zt::start(&zs, wire.clone(), broker, std::time::Duration::from_secs(1)).unwrap();
+    let iox = iox2::Iox2Settings { prefix: Some(format!("{tag}_")), ..Default::default() };
+    let (ic, isink) = iox2::create_rt(&iox, wire.clone()).unwrap();
+
+    // A subscriber of the state key (the plant's publisher then has a match).
+    let cfg = aeroplant_proto::client::hermetic_config("peer", &[], std::slice::from_ref(&endpoint), None).unwrap();
+    let sub_session = zenoh::open(cfg).wait().unwrap();
+    let received = Arc::new(AtomicU64::new(0));
+    let r2 = received.clone();
+    let _sub = sub_session
+        .declare_subscriber(keys.state.clone())
+        .callback(move |_| _ = r2.fetch_add(1, Ordering::Relaxed))
+        .wait()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(800));
+
+    let mut fan = Fanout::new();
+    fan.sources.push(Box::new(zc));
+    fan.sources.push(Box::new(ic));
+    match sink {
+        Sink::Zenoh => fan.sinks.push(Box::new(zsink)),
+        Sink::Iceoryx2 => fan.sinks.push(Box::new(isink)),
+    }
+    let settings = RuntimeSettings { mode, status_every: 100, realtime: RealtimeSettings::OFF, ..Default::default() };
+    let mut rt = Runtime::new(p, settings, MockClock::new(1_000_000)).unwrap();
+    let stop = AtomicBool::new(false);
+    let next = std::rc::Rc::new(Cell::new(None));
+    let mut echo = EchoController { next: next.clone(), seq: 0 };
+
+    /// Lockstep: every state goes to the real sinks and to the in-process controller.
+    struct Both<'a, 'b> {
+        real: &'a mut aeroplant::transport::FanoutStates<'b>,
+        note: NoteSink,
+    }
+    impl StateSink for Both<'_, '_> {
+        fn publish(&mut self, s: &OutgoingState) {
+            self.real.publish(s);
+            self.note.publish(s);
+        }
+        fn publish_status(&mut self, s: &aeroplant::runtime::RuntimeStatus) {
+            self.real.publish_status(s);
+        }
+    }
+
+    // Warm-up (first publications open the iceoryx2 and zenoh paths), then the measured run.
+    let mut measured = (0, 0);
+    for (round, steps) in [(0, 200u64), (1, 3000u64)] {
+        let (n, rep) = {
+            let (mut commands, mut states) = fan.split();
+            count(|| match mode {
+                Mode::Lockstep => {
+                    let mut both = Both {
+                        real: &mut states,
+                        note: NoteSink { next: next.clone(), last: OutgoingState::default() },
+                    };
+                    let mut io = Io { commands: &mut echo, states: &mut both, control: &mut port_ctl };
+                    rt.run(&mut io, &stop, Some(steps))
+                }
+                _ => {
+                    let mut io = Io { commands: &mut commands, states: &mut states, control: &mut port_ctl };
+                    rt.run(&mut io, &stop, Some(steps))
+                }
+            })
+        };
+        if round == 1 {
+            // Steps of the measured run alone (step_index counts the warm-up too).
+            measured = (n, steps.min(rep.status.step_index));
+        }
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let out =
+        RealRun { allocations: measured.0, steps: measured.1, zenoh_states_received: received.load(Ordering::Relaxed) };
+    drop(rt);
+    drop(fan);
+    drop(_sub);
+    let _ = sub_session.close().wait();
+    assert!(zh.shutdown(std::time::Duration::from_secs(5)), "zenoh shut down");
+    out
+}
+
+fn free_port(from: u16) -> u16 {
+    (from..from + 2000).find(|&p| std::net::TcpListener::bind(("127.0.0.1", p)).is_ok()).expect("a free port")
+}
+
+#[test]
+fn runtime_loop_through_the_real_zenoh_and_iceoryx2_adapters() {
+    let base = 20_000 + (std::process::id() % 20_000) as u16;
+    for mode in [Mode::Batch, Mode::FreeRunning, Mode::Lockstep] {
+        for sink in [Sink::Zenoh, Sink::Iceoryx2] {
+            let r = run_through_real_transports(mode, sink, free_port(base));
+            let per_step = r.allocations as f64 / r.steps as f64;
+            eprintln!(
+                "{mode:?}, {sink:?} sink: {} allocations in {} steps ({per_step:.2} per step; {} states reached the \
+                 zenoh subscriber)",
+                r.allocations, r.steps, r.zenoh_states_received
+            );
+            assert_eq!(r.steps, 3000, "{mode:?}: the measured run stopped early");
+            if sink == Sink::Zenoh {
+                assert!(r.zenoh_states_received > 0, "{mode:?}: the zenoh sink published nothing (no match?)");
+            }
+            match (mode, sink) {
+                // Free-running and batch: the zenoh sink hands states to its I/O thread through a
+                // wait-free ring: nothing allocates on the real-time thread.
+                (Mode::FreeRunning | Mode::Batch, Sink::Zenoh) => {
+                    assert_eq!(r.allocations, 0, "{mode:?}: the zenoh sink allocated {} times", r.allocations)
+                }
+                // iceoryx2 0.10: `send_copy` of a sample plus the event `notify` allocate once per
+                // published state inside iceoryx2 (measured: 3001 in 3000 steps, in every mode).
+                // Bounded here, so more shows; removing it needs a change in iceoryx2 or a
+                // notification on another thread.
+                (_, Sink::Iceoryx2) => {
+                    assert!(
+                        r.allocations <= r.steps + 1,
+                        "{mode:?}: the iceoryx2 sink allocated {per_step:.3} times per step"
+                    )
+                }
+                // Lockstep puts each state to zenoh from this thread (no wall-clock deadline, and a
+                // hop to the I/O thread would cost a wake-up per step; docs/lockstep.md): zenoh's
+                // put allocates a payload buffer and its own bookkeeping (measured ~2.4 per step).
+                (Mode::Lockstep, Sink::Zenoh) => {
+                    assert!(per_step <= 4.0, "lockstep: {per_step:.2} allocations per step through zenoh")
+                }
+            }
+        }
+    }
 }

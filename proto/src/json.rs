@@ -71,6 +71,34 @@ pub struct Status {
     /// Absent when the model is stable (and from older plants).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub unstable_modes: Vec<String>,
+    /// The plant's transport and recorder diagnostics (what the plant counts beyond the protocol's
+    /// counters). Absent from older plants; readers that do not need it ignore it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transport: Option<TransportStats>,
+}
+
+/// Diagnostics of the plant's transports and recorder, cumulative since plant start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct TransportStats {
+    /// States the runtime published (to every transport).
+    pub states_published: u64,
+    /// States not handed to zenoh because its I/O ring was full.
+    pub states_dropped: u64,
+    /// Command payloads longer than the largest valid command (a subset of `rejected_decode`).
+    pub oversized: u64,
+    /// Decoded commands received over zenoh / iceoryx2.
+    pub zenoh_commands: u64,
+    pub iox2_commands: u64,
+    /// iceoryx2 send or notify failures.
+    pub iox2_send_errors: u64,
+    /// Recording rows dropped because the recorder's ring was full.
+    pub record_rows_dropped: u64,
+    /// Times the watchdog fired (transitions into the watchdog state).
+    pub watchdog_trips: u64,
+    /// Resets since the plant started (as `State.epoch`).
+    pub epoch: u32,
+    /// As `State.boot_id`.
+    pub boot_id: u64,
 }
 
 /// Cumulative counters since plant start (not reset by `Control::Reset`). Every command is

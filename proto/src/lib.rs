@@ -34,7 +34,7 @@ pub use error::ProtoError;
 pub use iox::{CommandSample, StateSample, COMMAND_SAMPLE_SIZE, STATE_SAMPLE_SIZE};
 pub use json::{
     decode_json, encode_json, Control, ControlReply, Counters, FitSummary, Info, JsonMessage, Mode, OutputInfo, Status,
-    SurfaceInfo, Timing, UnstableModeInfo, MAX_CONTROL_STEPS, MAX_JSON_LEN,
+    SurfaceInfo, Timing, TransportStats, UnstableModeInfo, MAX_CONTROL_STEPS, MAX_JSON_LEN,
 };
 pub use keys::PlantId;
 pub use messages::{flags, Command, State};

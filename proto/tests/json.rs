@@ -69,6 +69,7 @@ fn status() -> Status {
             compute_max_ns: 40_000,
         },
         unstable_modes: vec![],
+        transport: None,
     }
 }
 

@@ -25,6 +25,7 @@ pub mod eigen;
 pub mod flutter;
 pub mod gate;
 pub mod recover;
+pub mod zero_roots;
 
 use nalgebra::{Complex, DMatrix, DVector};
 use serde::Serialize;

@@ -121,7 +121,7 @@ fn main() {
 /// and von Kármán turbulence (the gust input sampled every step; the von Kármán filters have 9–10
 /// states per axis against Dryden's 1–2). Minimum over 5 repeats of 20 000 steps.
 fn step_cost(case_dir: &Path) {
-    use aeroplant::plant::{ActuatorSpec, DiscretePlant, GustInput, PlantOptions};
+    use aeroplant::plant::{DiscretePlant, GustInput};
     let spec = aeroplant::spec::ModelOptions {
         scenario: Some("aeroelastic".into()),
         elastic: Some("6".into()),
@@ -141,12 +141,14 @@ fn step_cost(case_dir: &Path) {
     base.matrices = Some(aeroelastic::load_matrices(&base.case).expect("matrices"));
     let plain = aeroplant::spec::build(&base, &spec).expect("build").result.assembled.model;
     let dt = 1e-3;
-    let mk = |m: &aeroplant::statespace::ContinuousModel| {
-        let acts: Vec<ActuatorSpec> = m.surfaces.iter().map(|_| ActuatorSpec::default()).collect();
-        let mut o = PlantOptions::new(dt);
-        o.allow_unstable = true;
-        DiscretePlant::new(m, &acts, o).expect("plant")
-    };
+    // The built-in spec at 1/dt (the `simulate --rate --allow-unstable` override path).
+    let spec = aeroplant::config::builtin_with(&aeroplant::config::Overrides {
+        rate_hz: Some(1.0 / dt),
+        allow_unstable: true,
+        ..Default::default()
+    })
+    .expect("spec");
+    let mk = |m: &aeroplant::statespace::ContinuousModel| spec.build_plant(m).expect("plant");
     let steps = 20_000u64;
     let run = |p: &mut DiscretePlant, mut g: Option<&mut GustInput>| {
         let u = p.trim_command().to_vec();

@@ -21,13 +21,14 @@ use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
+use aeroplant::config::{builtin_with, Overrides};
 use aeroplant::plant::discrete::gemv_colmajor;
 use aeroplant::plant::synthetic::synthetic_aircraft;
-use aeroplant::plant::{ActuatorSpec, DiscretePlant, PlantOptions};
+use aeroplant::plant::DiscretePlant;
 use aeroplant::runtime::io::{NoCommands, NoControl, NullSink};
 use aeroplant::runtime::{
-    apply_realtime, Io, Mode, MonotonicClock, OverrunPolicy, RealtimeSettings, RunEnd, Runtime, RuntimeSettings,
-    TimingSummary, WaitStrategy,
+    apply_realtime, Io, Mode, MonotonicClock, RealtimeSettings, RunEnd, Runtime, RuntimeSettings, TimingSummary,
+    WaitStrategy,
 };
 
 struct Args {
@@ -120,7 +121,8 @@ fn plant_of_size(n: usize) -> DiscretePlant {
     let n_modes = rest / 3;
     let n_lags = rest - 2 * n_modes;
     let syn = synthetic_aircraft(n_modes, n_lags, &["elevator", "aileron", "rudder"], 2024);
-    DiscretePlant::new(&syn.model, &[ActuatorSpec::default(); 3], PlantOptions::new(1e-3)).unwrap()
+    // The plant `aeroplant simulate` builds without a file (the built-in spec: every default).
+    builtin_with(&Overrides::default()).unwrap().build_plant(&syn.model).unwrap()
 }
 
 /// Minimum ns per call of `f` over `rounds` bursts of `burst` calls.
@@ -200,14 +202,16 @@ fn paced_run_with(
     wait: WaitStrategy,
 ) -> (TimingSummary, RunEnd, Vec<String>, f64) {
     let syn = synthetic_aircraft(14, 15, &["elevator", "aileron", "rudder"], 7);
-    let p = DiscretePlant::new(&syn.model, &[ActuatorSpec::default(); 3], PlantOptions::new(1.0 / rate_hz)).unwrap();
+    // The built-in spec at `rate_hz` (the same override path as `aeroplant run --rate`), with the
+    // wait strategy and real-time setup under test.
+    let spec = builtin_with(&Overrides { rate_hz: Some(rate_hz), ..Default::default() }).unwrap();
+    let p = spec.build_plant(&syn.model).unwrap();
     let settings = RuntimeSettings {
         mode: Mode::FreeRunning,
-        overrun_policy: OverrunPolicy::Skip,
         wait,
         realtime: RealtimeSettings { sched_fifo: fifo, mlockall: fifo, ..Default::default() },
         apply_realtime: false,
-        ..Default::default()
+        ..spec.runtime_settings()
     };
     let mut rt = Runtime::new(p, settings, MonotonicClock).unwrap();
     let stop = AtomicBool::new(false);

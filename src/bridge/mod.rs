@@ -171,6 +171,7 @@ fn sample_status(info: &Info) -> Status {
         counters: Counters::default(),
         timing: Timing::default(),
         unstable_modes: vec!["spiral".into()],
+        transport: Some(aeroplant_proto::TransportStats::default()),
     }
 }
 

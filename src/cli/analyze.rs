@@ -11,7 +11,7 @@ use serde_json::{json, Value};
 use crate::analysis::{self, recover, Root, Weights};
 use crate::cli::model_args::{self, ModelArgs};
 use crate::closed_form;
-use crate::unified::{aeroelastic, Scenario};
+use crate::unified::Scenario;
 
 /// Everything `analyze` reports, as JSON.
 pub fn analyze_json(case_dir: &Path, args: &ModelArgs) -> Result<Value> {
@@ -22,7 +22,7 @@ pub fn analyze_json(case_dir: &Path, args: &ModelArgs) -> Result<Value> {
     let case = &loaded.case;
     let asm = &res.assembled;
     let roots = analysis::named_roots(asm)?;
-    let check = aeroelastic::check_rigid_roots(res, &roots);
+    let check = crate::analysis::zero_roots::check_rigid_roots(&res.assembled, &roots);
     let mut out = json!({
         "case": case.name,
         "case_dir": case_dir.display().to_string(),

@@ -14,19 +14,33 @@ use crate::cli::model_args::{self, ModelArgs};
 pub fn assemble_artifact(case_dir: &Path, args: &ModelArgs) -> Result<(ModelArtifact, Vec<String>)> {
     let l = model_args::load(case_dir)?;
     let b = model_args::assemble(&l, args)?;
-    Ok((crate::spec::artifact(case_dir, &l, &b), model_args::fit_notes(&b)))
+    Ok((crate::spec::artifact(case_dir, &l, &b), b.notes()))
 }
 
-/// One `.npy` array (C order).
-fn npy_f64(shape: &[usize], data: &[f64]) -> Vec<u8> {
-    let shape_s = match shape {
+fn npy_shape(shape: &[usize]) -> String {
+    match shape {
         [] => "()".to_string(),
         [n] => format!("({n},)"),
         dims => format!("({})", dims.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
-    };
-    let mut out = npy_header("<f8", &shape_s);
+    }
+}
+
+/// One `.npy` array (C order).
+pub(crate) fn npy_f64(shape: &[usize], data: &[f64]) -> Vec<u8> {
+    let mut out = npy_header("<f8", &npy_shape(shape));
     for x in data {
         out.extend_from_slice(&x.to_le_bytes());
+    }
+    out
+}
+
+/// One complex128 `.npy` array (C order; each value re, im).
+pub(crate) fn npy_c128(shape: &[usize], data: &[nalgebra::Complex<f64>]) -> Vec<u8> {
+    let mut out = npy_header("<c16", &npy_shape(shape));
+    out.reserve(data.len() * 16);
+    for z in data {
+        out.extend_from_slice(&z.re.to_le_bytes());
+        out.extend_from_slice(&z.im.to_le_bytes());
     }
     out
 }

@@ -6,21 +6,24 @@ use std::path::Path;
 
 use anyhow::{anyhow, bail, Result};
 
+use crate::analysis::gate::GateReport;
 use crate::cli::model_args::{self, ModelArgs};
 use crate::rfa;
-use crate::unified::aeroelastic::{self, Prepared};
+use crate::unified::aeroelastic::Prepared;
 
-/// Fit and return (prepared, row names, column names).
-pub fn fit_case(case_dir: &Path, args: &ModelArgs) -> Result<(Prepared, Vec<String>, Vec<String>)> {
+/// Fit and return (prepared, row names, column names): exactly the fit `assemble` and `run`
+/// give the same case and flags ([`crate::spec::fit_gated`]: the lag count chosen by the fit
+/// gate, `--strict` refusing a model above the gate's thresholds).
+pub fn fit_case(case_dir: &Path, args: &ModelArgs) -> Result<(Prepared, GateReport, Vec<String>, Vec<String>)> {
     let l = model_args::load(case_dir)?;
     let Some(mats) = &l.matrices else { bail!("case '{}' has no aero tables to fit", l.case.name) };
     let spec = args.spec()?;
-    let opts = spec.assembly_options(mats, spec.scenario_for(&l.case), spec.elastic.clone())?;
-    let prep = aeroelastic::prepare(&l.case, mats, &opts)?;
+    let (prep, gate) = crate::spec::fit_gated(&l, mats, &spec, spec.scenario_for(&l.case), spec.elastic.clone())?;
+
     let rows: Vec<String> = prep.mode_idx.iter().map(|&i| l.case.modes[i].name.clone()).collect();
     let mut cols = rows.clone();
     cols.extend(l.case.surfaces.iter().cloned());
-    Ok((prep, rows, cols))
+    Ok((prep, gate, rows, cols))
 }
 
 /// Parse `ROW:COL,...` against the names.

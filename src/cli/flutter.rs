@@ -23,9 +23,10 @@
 //! ([`crate::analysis::gate`]: p-k on the fitted table against p-k on the fit, at the sweep's
 //! speeds) runs with every RFA method and its figures go to `setup.gate` and the warnings.
 //!
-//! Scenario: flutter needs elastic modes, so the shared default `--scenario flight-dynamics`
-//! is taken as `aeroelastic` (rigid + elastic modes with lags); `quasi-steady-aeroelastic` and
-//! `full-frequency` are honoured as given. `--method pk` ignores the RFA options but uses the
+//! Scenario ([`crate::spec::Purpose::Flutter`]): flutter needs elastic modes or lag states, so
+//! without `--scenario` the model is `aeroelastic` (rigid + elastic modes with lags);
+//! `quasi-steady-aeroelastic` and `full-frequency` are honoured as given, and an explicit
+//! `flight-dynamics` is refused with a one-line error (it has nothing to flutter). `--method pk` ignores the RFA options but uses the
 //! same mode selection (`--elastic`, `--mach-set`).
 
 use std::fmt::Write as _;
@@ -39,7 +40,6 @@ use crate::analysis::flutter::{self, FlutterResult, PkModel, PkOptions, SweepKin
 use crate::analysis::gate;
 use crate::cli::model_args::{self, ModelArgs};
 use crate::unified::aeroelastic;
-use crate::unified::Scenario;
 
 #[derive(Debug, Clone, Args)]
 pub struct FlutterArgs {
@@ -94,13 +94,6 @@ pub fn parse_speeds(s: &str) -> Result<Vec<f64>> {
     Ok((0..count).map(|i| start + (stop - start) * i as f64 / (count - 1) as f64).collect())
 }
 
-fn scenario_for(args: &ModelArgs) -> Result<Scenario> {
-    match args.scenario.as_deref() {
-        None | Some("flight-dynamics") => Ok(Scenario::Aeroelastic),
-        Some(s) => Ok(crate::spec::parse_scenario(s)?),
-    }
-}
-
 /// Run the sweep and return (result, JSON description of the setup).
 pub fn run_sweep(args: &FlutterArgs) -> Result<(FlutterResult, Value)> {
     let speeds = parse_speeds(&args.speeds)?;
@@ -119,7 +112,6 @@ pub fn run_sweep(args: &FlutterArgs) -> Result<(FlutterResult, Value)> {
             case.name
         )
     })?;
-    let scenario = scenario_for(&args.model)?;
     let rho = args.density.unwrap_or(case.flight.rho);
     let kind = if args.fixed_mach {
         SweepKind::FixedMach { v: args.true_speed.unwrap_or(case.flight.v), rho_ref: rho }
@@ -138,6 +130,7 @@ pub fn run_sweep(args: &FlutterArgs) -> Result<(FlutterResult, Value)> {
         opts.v_max = Some(points.iter().map(|p| p.v).fold(0.0, f64::max));
     }
     let spec = opts.validate()?;
+    let scenario = spec.scenario_for_purpose(case, crate::spec::Purpose::Flutter)?;
     let mach_set = spec.mach_index(mats)?;
     let track = TrackOptions { min_mac: args.min_mac, ..TrackOptions::default() };
     let pb = progress_bar(points.len());

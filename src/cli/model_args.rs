@@ -1,6 +1,9 @@
 //! The modelling flags shared by `analyze`, `assemble`, `fit`, `study` and `flutter`: clap's
-//! view of [`crate::spec::ModelOptions`]. The flags carry no defaults of their own (every one is
-//! optional); [`ModelOptions::validate`] fills them in, so the defaults exist once.
+//! view of [`crate::spec::ModelOptions`]. The flags have no clap defaults (each is an `Option`
+//! or a switch, so "not given" reaches [`ModelOptions::validate`], which fills the defaults in:
+//! they exist once, in [`crate::spec`] and [`crate::rfa::policy`]). The help strings restate
+//! those defaults for the user; `tests/it/docs.rs` checks them against `validate` and the
+//! constants.
 
 use std::path::Path;
 
@@ -24,8 +27,9 @@ pub struct ModelArgs {
     /// RFA method: roger | minimum-state [default: roger]
     #[arg(long)]
     pub fit: Option<String>,
-    /// Number of lag roots (Roger) or lag states (minimum-state). Default: Roger 2, 3 or 4,
-    /// chosen by the fit error; minimum-state 8.
+    /// Number of lag roots (Roger) or lag states (minimum-state), in the scenarios with lags
+    /// (full-frequency, aeroelastic). Default: Roger 2–6, the count the fit gate picks (every
+    /// command, `fit` included); 4 with --lag-rule zaero|roger or --fit-manual; minimum-state 8.
     #[arg(long)]
     pub lags: Option<usize>,
     /// Fix the lag roots: zaero | roger (rules on the fitted k_max), or a comma-separated list
@@ -131,24 +135,7 @@ pub fn assemble(l: &Loaded, args: &ModelArgs) -> Result<Built> {
     Ok(spec::build(l, &s)?)
 }
 
-/// The fit's choices and the gate's verdict, for stderr (one line each, plus the warnings).
+/// The fit's choices and the gate's verdict, for stderr ([`Built::notes`]).
 pub fn fit_notes(b: &Built) -> Vec<String> {
-    let mut out = Vec::new();
-    if let Some(p) = &b.result.physics {
-        out.extend(p.to_text().lines().map(|l| format!("aeroplant: {l}")));
-    }
-    if let Some(g) = &b.result.gust_fit {
-        out.push(format!(
-            "aeroplant: gust columns ({}): fitted on the same lag roots, max error in range {:.3e}",
-            g.axes.join(", "),
-            g.max_k_error
-        ));
-    }
-    if let Some(g) = &b.gate {
-        out.push(format!("aeroplant: {}", g.summary()));
-        for w in &g.warnings {
-            out.push(format!("aeroplant: warning: {w}"));
-        }
-    }
-    out
+    b.notes()
 }

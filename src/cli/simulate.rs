@@ -9,7 +9,6 @@ use std::path::Path;
 use anyhow::{anyhow, bail, Context, Result};
 
 use crate::artifact::ModelArtifact;
-use crate::config::{load_config, parse_config};
 use crate::plot::{panels_png, Series};
 use crate::runtime::record::{write_rows, RecordLayout};
 use crate::runtime::simulate::{simulate_through, Doublet, DoubletInputs, InputTable, Inputs};
@@ -54,7 +53,7 @@ pub struct SimOptions<'a> {
 /// The disturbances of a simulation: the config's, with the command line's gusts added and its
 /// turbulence in place of the config's. `None` when there are none.
 fn gust_input(
-    cfg: &crate::config::PlantConfig,
+    cfg: &crate::config::PlantSpec,
     plant: &crate::plant::DiscretePlant,
     opts: &SimOptions<'_>,
 ) -> Result<Option<crate::plant::GustInput>> {
@@ -89,19 +88,12 @@ fn gust_input(
 pub fn build_plant(
     model: &Path,
     opts: &SimOptions<'_>,
-) -> Result<(ModelArtifact, crate::config::PlantConfig, crate::plant::DiscretePlant)> {
+) -> Result<(ModelArtifact, crate::config::PlantSpec, crate::plant::DiscretePlant)> {
     let art = ModelArtifact::read(model)?;
-    let mut cfg = match opts.config {
-        Some(p) => load_config(p)?,
-        None => parse_config("rate_hz = 1000.0\n", "<defaults>", Path::new("."))?,
-    };
-    if let Some(r) = opts.rate_hz {
-        if !(r.is_finite() && r > 0.0) {
-            bail!("--rate: must be > 0, got {r}");
-        }
-        cfg.rate_hz = r;
-    }
-    cfg.allow_unstable |= opts.allow_unstable;
+    // The flags go through the same override path as `aeroplant run`'s: validated with the file.
+    let overrides =
+        crate::config::Overrides { rate_hz: opts.rate_hz, allow_unstable: opts.allow_unstable, ..Default::default() };
+    let cfg = crate::config::load_or_builtin(opts.config, &overrides)?;
     let plant = cfg.build_plant(&art.model).map_err(|e| anyhow!("{}", e.naming(&model.display().to_string())))?;
     if let Some(w) = crate::plant::stability::warning_line(plant.unstable_modes()) {
         eprintln!("{w}");

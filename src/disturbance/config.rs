@@ -307,10 +307,10 @@ pub fn parse_gust_spec(spec: &str) -> Result<OneMinusCosine, DisturbanceError> {
         });
     }
     let inconsistent = |message: &str| DisturbanceError::Inconsistent { option: OPTION, message: message.into() };
-    let axis = match axis {
-        None | Some("vertical") => GustAxis::Vertical,
-        Some("lateral") => GustAxis::Lateral,
-        Some(other) => {
+    let axis = match axis.map(|a| (a, GustAxis::from_direction(a))) {
+        None => GustAxis::Vertical,
+        Some((_, Some(a))) => a,
+        Some((other, None)) => {
             return Err(DisturbanceError::BadValue {
                 option: OPTION,
                 key: "axis",

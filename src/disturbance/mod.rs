@@ -88,6 +88,19 @@ impl GustAxis {
         Self::ALL.into_iter().find(|a| a.name() == s)
     }
 
+    /// The direction word of the gust options, `[[gust]]` and the Control op `gust`: `vertical`,
+    /// `lateral` (also this enum's serde name).
+    pub fn direction(self) -> &'static str {
+        match self {
+            GustAxis::Vertical => "vertical",
+            GustAxis::Lateral => "lateral",
+        }
+    }
+
+    pub fn from_direction(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|a| a.direction() == s)
+    }
+
     /// The gust angle this axis carries, from a gust velocity: w_g/V or v_g/V.
     pub fn angle(self, gust: GustVelocity, airspeed_m_s: f64) -> f64 {
         match self {

@@ -1316,3 +1316,122 @@ mod tests {
         assert_eq!(c[(0, 1)], Complex::new(0.0, 0.0));
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// ASCII writer
+// ---------------------------------------------------------------------------------------------
+
+/// One number in NASTRAN's `1P,E23.16` field: ` d.dddddddddddddddE±xx`, 23 characters; a
+/// three-digit exponent drops the `E` (`1.0000000000000000-300`), as Fortran writes it.
+fn e23_16(x: f64) -> String {
+    let s = format!("{:.16E}", x);
+    let (mant, exp) = s.split_once('E').unwrap_or((&s, "0"));
+    let exp: i32 = exp.parse().unwrap_or(0);
+    let field = if exp.abs() >= 100 { format!("{mant}{exp:+04}") } else { format!("{mant}E{exp:+03}") };
+    format!("{field:>23}")
+}
+
+/// Append one matrix to `out` as ASCII OP4 in NASTRAN's `1P,3E23.16` layout: the header
+/// `%8d%8d%8d%8d%-8s1P,3E23.16` (NCOL, NROW, form, type 2 = real double or 4 = complex double,
+/// name), then one dense column record `ICOL IROW NW` per column with a non-zero entry (from its
+/// first to its last non-zero row; NW counts the numbers written, re and im separately), three
+/// numbers per line, and the end-of-matrix record `NCOL+1 1 1` with a dummy value. Readable by
+/// [`Op4File`] and pyNastran. The name must be 1–8 ASCII characters without blanks; values must
+/// be finite.
+pub fn write_ascii(out: &mut dyn std::io::Write, name: &str, form: i32, data: &Op4Data) -> std::io::Result<()> {
+    use std::io::{Error, ErrorKind};
+    if name.is_empty() || name.len() > 8 || !name.bytes().all(|b| b.is_ascii_graphic()) {
+        return Err(Error::new(
+            ErrorKind::InvalidInput,
+            format!("OP4 matrix name {name:?}: must be 1 to 8 ASCII characters without blanks"),
+        ));
+    }
+    let (nrows, ncols, type_code) = match data {
+        Op4Data::Real(m) => (m.nrows(), m.ncols(), 2),
+        Op4Data::Complex(m) => (m.nrows(), m.ncols(), 4),
+    };
+    let finite = match data {
+        Op4Data::Real(m) => m.iter().all(|v| v.is_finite()),
+        Op4Data::Complex(m) => m.iter().all(|z| z.re.is_finite() && z.im.is_finite()),
+    };
+    if !finite {
+        return Err(Error::new(ErrorKind::InvalidInput, format!("OP4 matrix {name}: non-finite entry")));
+    }
+    let mut text = String::new();
+    text.push_str(&format!("{ncols:8}{nrows:8}{form:8}{type_code:8}{name:<8}1P,3E23.16\n"));
+    for j in 0..ncols {
+        let nz = |i: usize| match data {
+            Op4Data::Real(m) => m[(i, j)] != 0.0,
+            Op4Data::Complex(m) => m[(i, j)] != Complex::new(0.0, 0.0),
+        };
+        let Some(first) = (0..nrows).find(|&i| nz(i)) else { continue };
+        let last = (0..nrows).rev().find(|&i| nz(i)).unwrap_or(first);
+        let mut nums = Vec::with_capacity((last - first + 1) * 2);
+        for i in first..=last {
+            match data {
+                Op4Data::Real(m) => nums.push(m[(i, j)]),
+                Op4Data::Complex(m) => {
+                    nums.push(m[(i, j)].re);
+                    nums.push(m[(i, j)].im);
+                }
+            }
+        }
+        text.push_str(&format!("{:8}{:8}{:8}\n", j + 1, first + 1, nums.len()));
+        for line in nums.chunks(3) {
+            for v in line {
+                text.push_str(&e23_16(*v));
+            }
+            text.push('\n');
+        }
+    }
+    text.push_str(&format!("{:8}{:8}{:8}\n{}\n", ncols + 1, 1, 1, e23_16(1.0)));
+    out.write_all(text.as_bytes())
+}
+
+#[cfg(test)]
+mod write_tests {
+    use super::*;
+
+    #[test]
+    fn ascii_round_trip() {
+        let c = DMatrix::from_fn(5, 4, |i, j| {
+            if (i + j) % 3 == 0 {
+                Complex::new(0.0, 0.0)
+            } else {
+                Complex::new((i as f64 - 2.0) * 1.234567890123456e-3 * (j + 1) as f64, 7.5e120 / (i + j + 1) as f64)
+            }
+        });
+        let mut r = DMatrix::from_fn(3, 3, |i, j| (i as f64 + 0.1) * 10f64.powi(j as i32 * 150 - 150) - 1.0 / 3.0);
+        r[(1, 1)] = 0.0;
+        let zero = DMatrix::<f64>::zeros(2, 2);
+        let mut buf = Vec::new();
+        write_ascii(&mut buf, "QHH01", 2, &Op4Data::Complex(c.clone())).expect("write");
+        write_ascii(&mut buf, "GL", 1, &Op4Data::Real(r.clone())).expect("write");
+        write_ascii(&mut buf, "Z", 1, &Op4Data::Real(zero.clone())).expect("write");
+        let text = String::from_utf8(buf.clone()).expect("ascii");
+        assert!(text.starts_with("       4       5       2       4QHH01   1P,3E23.16\n"), "{text}");
+        let f = Op4File::from_bytes(&buf, Path::new("rt.op4")).expect("read back");
+        assert_eq!(f.matrices.len(), 3);
+        let m = f.get("QHH01").expect("QHH01");
+        assert_eq!((m.form, m.type_code), (2, 4));
+        assert_eq!(m.to_complex(), c, "complex values are bit-identical");
+        let g = f.get("GL").expect("GL");
+        assert_eq!(g.to_real().expect("real"), r, "real values (incl. 3-digit exponents) are bit-identical");
+        assert_eq!(f.get("Z").expect("Z").to_real().expect("real"), zero);
+        assert!(write_ascii(&mut Vec::new(), "TOO_LONG_NAME", 1, &Op4Data::Real(zero.clone())).is_err());
+        let mut bad = zero;
+        bad[(0, 0)] = f64::NAN;
+        assert!(write_ascii(&mut Vec::new(), "X", 1, &Op4Data::Real(bad)).is_err());
+    }
+
+    // The inputs are written with all 17 significant digits on purpose: the field must show
+    // exactly those digits.
+    #[allow(clippy::excessive_precision)]
+    #[test]
+    fn field_format_matches_nastran() {
+        assert_eq!(e23_16(-68.425573679893645), "-6.8425573679893645E+01");
+        assert_eq!(e23_16(4.4408920985006262e-16), " 4.4408920985006262E-16");
+        assert_eq!(e23_16(0.0), " 0.0000000000000000E+00");
+        assert_eq!(e23_16(1e-300), " 1.0000000000000000-300");
+    }
+}

@@ -40,16 +40,10 @@
 //! model is a perturbation model, so the plant subtracts the trim deflection `trim` before the
 //! state equation and the clamp works on [min − trim, max − trim].
 
-/// Default actuator bandwidth of the third-order Butterworth form, rad/s.
-pub const DEFAULT_BANDWIDTH_RAD_S: f64 = 20.0;
-/// Default damping ratio of the optional second-order form.
-pub const DEFAULT_ZETA: f64 = 0.7;
-/// Default position limits, rad (±20°).
-pub const DEFAULT_MIN_RAD: f64 = -0.349_065_850_398_865_9;
-/// Default position limits, rad (±20°).
-pub const DEFAULT_MAX_RAD: f64 = 0.349_065_850_398_865_9;
-/// Default rate limit, rad/s (60 °/s).
-pub const DEFAULT_RATE_RAD_S: f64 = 1.047_197_551_196_597_6;
+pub use crate::defaults::{
+    ACTUATOR_BANDWIDTH_RAD_S as DEFAULT_BANDWIDTH_RAD_S, ACTUATOR_MAX_RAD as DEFAULT_MAX_RAD,
+    ACTUATOR_MIN_RAD as DEFAULT_MIN_RAD, ACTUATOR_RATE_RAD_S as DEFAULT_RATE_RAD_S, ACTUATOR_ZETA as DEFAULT_ZETA,
+};
 
 /// Linear actuator dynamics, δ/δ_cmd.
 #[derive(Debug, Clone, Copy, PartialEq)]

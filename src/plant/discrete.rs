@@ -340,8 +340,10 @@ pub struct PlantOptions {
 }
 
 impl PlantOptions {
+    /// Step `dt_s` with the defaults of [`crate::defaults`] (the same as a `plant.toml` that
+    /// states only its rate).
     pub fn new(dt_s: f64) -> Self {
-        Self { dt_s, allow_unstable: false, max_state_norm: 1e8 }
+        Self { dt_s, allow_unstable: crate::defaults::ALLOW_UNSTABLE, max_state_norm: crate::defaults::MAX_STATE_NORM }
     }
 }
 

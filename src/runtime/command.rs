@@ -12,28 +12,42 @@
 //! Times are whatever the runtime's time base is: CLOCK_MONOTONIC ns in free-running mode,
 //! simulated ns in batch mode. Allocation-free after construction.
 
+pub use super::counters::{CommandCounters, Rejection};
 use super::io::{IncomingCommand, MAX_SURFACES};
 use crate::plant::ActuatorLimits;
 
 /// What the watchdog does when commands stop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WatchdogPolicy {
     /// Keep the last accepted command (only the flag is raised).
     HoldLast,
     /// Command the trim deflections (the plant's equilibrium).
-    #[default]
     ReturnToTrim,
     /// Command zero absolute deflection (clamped into the limits if 0 is outside them).
     Zero,
 }
 
 impl WatchdogPolicy {
+    pub const ALL: [WatchdogPolicy; 3] = [WatchdogPolicy::HoldLast, WatchdogPolicy::ReturnToTrim, WatchdogPolicy::Zero];
+
+    /// The configuration word (`[watchdog] policy`).
     pub fn as_str(&self) -> &'static str {
         match self {
             WatchdogPolicy::HoldLast => "hold-last",
             WatchdogPolicy::ReturnToTrim => "return-to-trim",
             WatchdogPolicy::Zero => "zero",
         }
+    }
+
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.as_str() == s)
+    }
+}
+
+impl Default for WatchdogPolicy {
+    /// [`crate::defaults::WATCHDOG_POLICY`].
+    fn default() -> Self {
+        Self::from_name(crate::defaults::WATCHDOG_POLICY).expect("defaults::WATCHDOG_POLICY names a policy")
     }
 }
 
@@ -46,61 +60,8 @@ pub struct WatchdogSettings {
 
 impl Default for WatchdogSettings {
     fn default() -> Self {
-        Self { timeout_ns: 100_000_000, policy: WatchdogPolicy::ReturnToTrim }
-    }
-}
-
-/// Why a command was refused, one variant per protocol counter (`Status.counters`), in the
-/// order [`admit`] checks them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Rejection {
-    /// Not one deflection per surface (`rejected_length`).
-    Length,
-    /// A NaN / inf deflection (`rejected_nonfinite`).
-    NonFinite,
-    /// A deflection outside the surface's position limits (`rejected_range`).
-    Range,
-    /// `seq` not greater than the last applied command's (`rejected_duplicate`).
-    Duplicate,
-    /// Lockstep: for a step before the current one (`rejected_stale`).
-    Stale,
-    /// Lockstep: for a step after the current one (`rejected_future_step`).
-    FutureStep,
-}
-
-impl Rejection {
-    /// Every rejection, in check order.
-    pub const ALL: [Rejection; 6] = [
-        Rejection::Length,
-        Rejection::NonFinite,
-        Rejection::Range,
-        Rejection::Duplicate,
-        Rejection::Stale,
-        Rejection::FutureStep,
-    ];
-
-    /// The protocol counter this rejection is counted in.
-    pub const fn counter_name(self) -> &'static str {
-        match self {
-            Rejection::Length => "rejected_length",
-            Rejection::NonFinite => "rejected_nonfinite",
-            Rejection::Range => "rejected_range",
-            Rejection::Duplicate => "rejected_duplicate",
-            Rejection::Stale => "rejected_stale",
-            Rejection::FutureStep => "rejected_future_step",
-        }
-    }
-
-    /// One line for people (offline simulation errors).
-    pub const fn describe(self) -> &'static str {
-        match self {
-            Rejection::Length => "wrong number of deflections",
-            Rejection::NonFinite => "non-finite deflection",
-            Rejection::Range => "deflection outside the position limits",
-            Rejection::Duplicate => "seq not greater than the last applied command's",
-            Rejection::Stale => "command for a past step",
-            Rejection::FutureStep => "command for a future step",
-        }
+        use crate::defaults as d;
+        Self { timeout_ns: (d::WATCHDOG_TIMEOUT_MS * 1e6).round() as u64, policy: WatchdogPolicy::default() }
     }
 }
 
@@ -134,54 +95,6 @@ pub fn admit(
         Some(k) if step_index < k => Err(Rejection::Stale),
         Some(k) if step_index > k => Err(Rejection::FutureStep),
         _ => Ok(()),
-    }
-}
-
-/// Command counters, named as the protocol's `Status.counters` (the transports count what
-/// they refuse on arrival in the same names; the published counter is the sum).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct CommandCounters {
-    /// Commands offered to the runtime.
-    pub received: u64,
-    pub commands_accepted: u64,
-    pub rejected_length: u64,
-    pub rejected_nonfinite: u64,
-    pub rejected_range: u64,
-    pub rejected_duplicate: u64,
-    pub rejected_stale: u64,
-    pub rejected_future_step: u64,
-    /// Times the watchdog fired (transitions into the watchdog state).
-    pub watchdog_trips: u64,
-}
-
-impl CommandCounters {
-    /// All rejected commands.
-    pub fn rejected(&self) -> u64 {
-        Rejection::ALL.iter().map(|&r| self.of(r)).sum()
-    }
-
-    /// The counter of `r`.
-    pub fn of(&self, r: Rejection) -> u64 {
-        match r {
-            Rejection::Length => self.rejected_length,
-            Rejection::NonFinite => self.rejected_nonfinite,
-            Rejection::Range => self.rejected_range,
-            Rejection::Duplicate => self.rejected_duplicate,
-            Rejection::Stale => self.rejected_stale,
-            Rejection::FutureStep => self.rejected_future_step,
-        }
-    }
-
-    fn count(&mut self, r: Rejection) {
-        let c = match r {
-            Rejection::Length => &mut self.rejected_length,
-            Rejection::NonFinite => &mut self.rejected_nonfinite,
-            Rejection::Range => &mut self.rejected_range,
-            Rejection::Duplicate => &mut self.rejected_duplicate,
-            Rejection::Stale => &mut self.rejected_stale,
-            Rejection::FutureStep => &mut self.rejected_future_step,
-        };
-        *c += 1;
     }
 }
 

@@ -42,7 +42,7 @@ use crate::plant::{DiscretePlant, IcError, StepOutcome};
 /// How the plant is clocked: the protocol's mode (`free_running`, `lockstep`, `batch`).
 pub use aeroplant_proto::Mode;
 
-/// Runtime settings (the daemon builds them from `plant.toml`: [`crate::config::PlantConfig::runtime_settings`]).
+/// Runtime settings (the daemon builds them from `plant.toml`: [`crate::config::PlantSpec::runtime_settings`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RuntimeSettings {
     pub mode: Mode,
@@ -64,7 +64,8 @@ pub struct RuntimeSettings {
     pub lockstep_wait_ns: u64,
     /// Lockstep: re-publish the current state while waiting this often, ns (wall time).
     pub lockstep_republish_ns: u64,
-    /// Publish a status every this many ticks / steps (0: never). Default: about 1 s.
+    /// Store a status every this many ticks / steps. 0 (the default): at
+    /// [`crate::defaults::STATUS_STORE_HZ`] of the step rate.
     pub status_every: u64,
     /// Control requests handled per tick at most.
     pub max_controls_per_tick: u32,
@@ -73,18 +74,18 @@ pub struct RuntimeSettings {
 impl Default for RuntimeSettings {
     fn default() -> Self {
         Self {
-            mode: Mode::FreeRunning,
-            overrun_policy: OverrunPolicy::Skip,
+            mode: crate::defaults::MODE,
+            overrun_policy: OverrunPolicy::default(),
             wait: WaitStrategy::default(),
             watchdog: WatchdogSettings::default(),
-            state_decimation: 1,
+            state_decimation: crate::defaults::STATE_DECIMATION,
             realtime: RealtimeSettings::default(),
             apply_realtime: true,
-            lockstep_idle_ns: 20_000,
-            lockstep_wait_ns: 1_000_000,
-            lockstep_republish_ns: 100_000_000,
+            lockstep_idle_ns: crate::defaults::LOCKSTEP_IDLE_NS,
+            lockstep_wait_ns: crate::defaults::LOCKSTEP_WAIT_NS,
+            lockstep_republish_ns: crate::defaults::LOCKSTEP_REPUBLISH_NS,
             status_every: 0,
-            max_controls_per_tick: 8,
+            max_controls_per_tick: crate::defaults::MAX_CONTROLS_PER_TICK,
         }
     }
 }
@@ -191,7 +192,7 @@ impl<C: Clock> Runtime<C> {
         let mut s = settings;
         let dt = dt_ns(plant.dt_s());
         if s.status_every == 0 {
-            s.status_every = (1e9 / dt as f64).round().max(1.0) as u64;
+            s.status_every = (1e9 / (dt as f64 * crate::defaults::STATUS_STORE_HZ)).round().max(1.0) as u64;
         }
         let now = match s.mode {
             Mode::Batch => 0,
@@ -364,7 +365,7 @@ impl<C: Clock> Runtime<C> {
         o.epoch = self.epoch;
         o.cmd_seq_applied = self.cmd.last_seq();
         o.flags = f;
-        o.t_pub_ns = self.clock.now_ns();
+        o.wall_time_ns = self.clock.now_ns();
         o.n = self.y.len() as u16;
         o.values[..self.y.len()].copy_from_slice(&self.y);
         sink.publish(o);

@@ -9,10 +9,10 @@
 use super::fixed::FixedStr;
 use super::stats::TimingSummary;
 
-/// Most surfaces a command can carry.
-pub const MAX_SURFACES: usize = 32;
-/// Most values a state message can carry (model outputs + `delta_<surface>`).
-pub const MAX_OUTPUTS: usize = 256;
+/// Most surfaces a command can carry: the protocol's cap (one cap from the wire to the step).
+pub const MAX_SURFACES: usize = aeroplant_proto::MAX_SURFACES;
+/// Most values a state message can carry (model outputs + `delta_<surface>`): the protocol's.
+pub const MAX_OUTPUTS: usize = aeroplant_proto::MAX_VALUES;
 
 /// A surface command (absolute deflections, rad, in the model's surface order).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,7 +61,7 @@ pub struct OutgoingState {
     /// Bits of [`flags`].
     pub flags: u32,
     /// CLOCK_MONOTONIC at publication (free-running) or 0.
-    pub t_pub_ns: u64,
+    pub wall_time_ns: u64,
     /// Number of valid entries in `values`.
     pub n: u16,
     /// Outputs in [`crate::plant::DiscretePlant::outputs_signals`] order.
@@ -77,7 +77,7 @@ impl Default for OutgoingState {
             epoch: 0,
             cmd_seq_applied: 0,
             flags: 0,
-            t_pub_ns: 0,
+            wall_time_ns: 0,
             n: 0,
             values: [0.0; MAX_OUTPUTS],
         }
@@ -177,7 +177,8 @@ impl Doorbell {
 /// Where states go. Must not block; lossy is fine (states carry seq numbers).
 pub trait StateSink {
     fn publish(&mut self, s: &OutgoingState);
-    /// Periodic status (about once per second of wall or sim time). Default: ignored.
+    /// Periodic status (every [`crate::runtime::RuntimeSettings::status_every`] steps: by default
+    /// at [`crate::defaults::STATUS_STORE_HZ`], every step in lockstep). Default: ignored.
     fn publish_status(&mut self, _s: &RuntimeStatus) {}
 }
 
@@ -278,7 +279,7 @@ pub struct RuntimeStatus {
     pub paused: bool,
     pub diverged: bool,
     pub watchdog_active: bool,
-    pub commands: super::command::CommandCounters,
+    pub commands: super::counters::CommandCounters,
     pub controls_accepted: u64,
     pub controls_refused: u64,
     pub states_published: u64,

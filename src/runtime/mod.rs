@@ -20,6 +20,7 @@
 
 pub mod clock;
 pub mod command;
+pub mod counters;
 pub mod engine;
 pub mod fixed;
 pub mod info;

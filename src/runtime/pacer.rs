@@ -48,11 +48,11 @@ pub enum WaitStrategy {
 
 impl WaitStrategy {
     /// Default `SleepSpin` margin, ns.
-    pub const DEFAULT_MARGIN_NS: u64 = 200_000;
+    pub const DEFAULT_MARGIN_NS: u64 = crate::defaults::SLEEP_SPIN_MARGIN_NS;
     /// Default `SlicesSpin` margin, ns (at most a quarter of the period is spun).
-    pub const DEFAULT_SLICES_SPIN_MARGIN_NS: u64 = 100_000;
+    pub const DEFAULT_SLICES_SPIN_MARGIN_NS: u64 = crate::defaults::SLICES_SPIN_MARGIN_NS;
     /// Default `Slices` and `SlicesSpin` slice, ns.
-    pub const DEFAULT_SLICE_NS: u64 = 100_000;
+    pub const DEFAULT_SLICE_NS: u64 = crate::defaults::SLEEP_SLICE_NS;
 
     /// The spin margin used at `period_ns`: `SleepSpin`'s as given, `SlicesSpin`'s at most a
     /// quarter of the period, none otherwise.
@@ -75,13 +75,29 @@ impl WaitStrategy {
     }
 }
 
+impl WaitStrategy {
+    /// The strategy a configuration word names, with the default slice and margins.
+    pub fn from_name(s: &str) -> Option<Self> {
+        Some(match s {
+            "sleep" => WaitStrategy::Sleep,
+            "sleep-spin" => WaitStrategy::SleepSpin { margin_ns: Self::DEFAULT_MARGIN_NS },
+            "slices" => WaitStrategy::Slices { slice_ns: Self::DEFAULT_SLICE_NS },
+            "slices-spin" => WaitStrategy::SlicesSpin {
+                slice_ns: Self::DEFAULT_SLICE_NS,
+                margin_ns: Self::DEFAULT_SLICES_SPIN_MARGIN_NS,
+            },
+            _ => return None,
+        })
+    }
+}
+
 impl Default for WaitStrategy {
-    /// Chosen from the measurements in `docs/pacing.md`: on a virtual machine a whole-period
-    /// sleep wakes late far more often than a short one, so the thread sleeps in 100 µs slices,
-    /// and a spin over the last 100 µs (a quarter of the period at 10 kHz) absorbs what lateness
-    /// the last slice has.
+    /// [`crate::defaults::WAIT`], chosen from the measurements in `docs/pacing.md`: on a virtual
+    /// machine a whole-period sleep wakes late far more often than a short one, so the thread
+    /// sleeps in 100 µs slices, and a spin over the last 100 µs (a quarter of the period at
+    /// 10 kHz) absorbs what lateness the last slice has.
     fn default() -> Self {
-        WaitStrategy::SlicesSpin { slice_ns: Self::DEFAULT_SLICE_NS, margin_ns: Self::DEFAULT_SLICES_SPIN_MARGIN_NS }
+        Self::from_name(crate::defaults::WAIT).expect("defaults::WAIT names a strategy")
     }
 }
 
@@ -102,11 +118,10 @@ fn spin_to<C: Clock + ?Sized>(clock: &C, deadline: u64) -> bool {
 }
 
 /// What to do when the loop wakes one or more whole periods late (a deadline miss).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum OverrunPolicy {
     /// Drop the missed ticks: run once now, next deadline is the next grid point in the future.
     /// Simulated time then lags wall time by the skipped ticks (counted as `skipped`).
-    #[default]
     Skip,
     /// Keep every tick: the missed ones run back to back without sleeping (JSBSim-style), so
     /// simulated time tracks wall time on average but outputs come in bursts. Bounded: when more
@@ -117,12 +132,26 @@ pub enum OverrunPolicy {
 }
 
 impl OverrunPolicy {
+    pub const ALL: [OverrunPolicy; 3] = [OverrunPolicy::Skip, OverrunPolicy::CatchUp, OverrunPolicy::Fault];
+
+    /// The configuration word (`overrun_policy`).
     pub fn as_str(&self) -> &'static str {
         match self {
             OverrunPolicy::Skip => "skip",
             OverrunPolicy::CatchUp => "catch-up",
             OverrunPolicy::Fault => "fault",
         }
+    }
+
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.as_str() == s)
+    }
+}
+
+impl Default for OverrunPolicy {
+    /// [`crate::defaults::OVERRUN_POLICY`].
+    fn default() -> Self {
+        Self::from_name(crate::defaults::OVERRUN_POLICY).expect("defaults::OVERRUN_POLICY names a policy")
     }
 }
 

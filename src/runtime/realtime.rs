@@ -2,7 +2,8 @@
 //! 1 ns timer slack (the default 50 µs slack would delay every absolute-time wake-up). Anything not permitted is skipped and
 //! reported in **one** combined warning; nothing here is fatal.
 
-/// What to try. Defaults: nothing (plain SCHED_OTHER, no locking, no pinning).
+/// What to try. Defaults: [`crate::defaults`] (SCHED_FIFO 80, no locking, no pinning);
+/// [`RealtimeSettings::OFF`] tries nothing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RealtimeSettings {
     pub sched_fifo: bool,
@@ -13,9 +14,16 @@ pub struct RealtimeSettings {
     pub cpu: Option<usize>,
 }
 
+impl RealtimeSettings {
+    /// Plain SCHED_OTHER, no locking, no pinning (tests and benches that measure without it).
+    pub const OFF: RealtimeSettings =
+        RealtimeSettings { sched_fifo: false, priority: crate::defaults::SCHED_PRIORITY, mlockall: false, cpu: None };
+}
+
 impl Default for RealtimeSettings {
     fn default() -> Self {
-        Self { sched_fifo: false, priority: 80, mlockall: false, cpu: None }
+        use crate::defaults as d;
+        Self { sched_fifo: d::SCHED_FIFO, priority: d::SCHED_PRIORITY, mlockall: d::MLOCKALL, cpu: None }
     }
 }
 

@@ -94,7 +94,7 @@ pub struct RecorderSettings {
 
 impl Default for RecorderSettings {
     fn default() -> Self {
-        Self { csv: None, mcap: None, ring_rows: 8192 }
+        Self { csv: None, mcap: None, ring_rows: crate::defaults::RING_ROWS }
     }
 }
 

@@ -34,11 +34,7 @@ use crate::runtime::{ControlOp, ControlReply, ControlRequest, ControlSource, Fix
 
 const RING: usize = 64;
 
-/// Control requests admitted back to back before the rate limit applies.
-pub const CONTROL_BURST: f64 = 32.0;
-/// Sustained control requests per second admitted (no legitimate controller needs more: a
-/// reset, an initial condition, a pause now and then).
-pub const CONTROL_RATE_HZ: f64 = 100.0;
+pub use crate::defaults::{CONTROL_BURST, CONTROL_RATE_HZ};
 
 /// Token bucket of the control path (see the module docs).
 struct Bucket {
@@ -199,14 +195,8 @@ impl ControlBroker {
             },
             Control::Step { steps } => self.submit(&mut g, &[ControlOp::Step { steps: *steps }], "step"),
             Control::Gust { axis, gradient_m, amplitude_m_s, t0_s } => {
-                let axis = match axis.as_str() {
-                    "vertical" => crate::disturbance::GustAxis::Vertical,
-                    "lateral" => crate::disturbance::GustAxis::Lateral,
-                    other => {
-                        return PReply::refused(format!(
-                            "gust: axis must be \"vertical\" or \"lateral\", got '{other}'"
-                        ))
-                    }
+                let Some(axis) = crate::disturbance::GustAxis::from_direction(axis) else {
+                    return PReply::refused(format!("gust: axis must be \"vertical\" or \"lateral\", got '{axis}'"));
                 };
                 if !(gradient_m.is_finite() && amplitude_m_s.is_finite() && t0_s.is_none_or(|t| t.is_finite())) {
                     return PReply::refused("gust: gradient_m, amplitude_m_s and t0_s must be finite");

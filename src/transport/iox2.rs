@@ -69,7 +69,8 @@ impl Iox2Settings {
 
 impl Default for Iox2Settings {
     fn default() -> Self {
-        Self { prefix: None, max_subscribers: 16, max_controllers: 8 }
+        use crate::defaults as d;
+        Self { prefix: None, max_subscribers: d::IOX2_MAX_SUBSCRIBERS, max_controllers: d::IOX2_MAX_CONTROLLERS }
     }
 }
 

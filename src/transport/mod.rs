@@ -34,8 +34,8 @@ use std::sync::Mutex;
 
 use aeroplant_proto::keys::PlantKeys;
 use aeroplant_proto::{
-    encode_json, Counters, Info, State, StateSample, Status, Timing, MAX_SURFACES as PROTO_MAX_SURFACES, MAX_VALUES,
-    PROTOCOL_VERSION,
+    encode_json, Counters, Info, State, StateSample, Status, Timing, TransportStats,
+    MAX_SURFACES as PROTO_MAX_SURFACES, MAX_VALUES, PROTOCOL_VERSION,
 };
 
 use crate::plant::{ActuatorLimits, DiscretePlant};
@@ -221,7 +221,7 @@ impl Wire {
     pub fn to_state(&self, s: &OutgoingState, out: &mut State) {
         out.step_index = s.step_index;
         out.sim_time_ns = s.sim_time_ns;
-        out.wall_time_ns = s.t_pub_ns;
+        out.wall_time_ns = s.wall_time_ns;
         out.seq = s.seq;
         out.boot_id = self.boot_id;
         out.cmd_seq_applied = s.cmd_seq_applied;
@@ -239,7 +239,7 @@ impl Wire {
         out.pad0 = 0;
         out.step_index = s.step_index;
         out.sim_time_ns = s.sim_time_ns;
-        out.wall_time_ns = s.t_pub_ns;
+        out.wall_time_ns = s.wall_time_ns;
         out.seq = s.seq;
         out.boot_id = self.boot_id;
         out.cmd_seq_applied = s.cmd_seq_applied;
@@ -309,35 +309,24 @@ impl Wire {
                 compute_max_ns: t.compute_ns.max,
             },
             unstable_modes: self.info.unstable_modes.iter().map(|m| m.name.clone()).collect(),
+            transport: Some(TransportStats {
+                states_published: rs.states_published,
+                states_dropped: get(&c.states_dropped),
+                oversized: get(&c.oversized),
+                zenoh_commands: get(&c.zenoh_commands),
+                iox2_commands: get(&c.iox2_commands),
+                iox2_send_errors: get(&c.iox2_send_errors),
+                record_rows_dropped: rs.record_rows_dropped,
+                watchdog_trips: rs.commands.watchdog_trips,
+                epoch: rs.epoch,
+                boot_id: self.boot_id,
+            }),
         })
     }
 
-    /// Status JSON, with an extra `transport` object (readers ignore unknown fields):
-    /// `states_published`, `states_dropped`, `oversized`, `zenoh_commands`, `iox2_commands`,
-    /// `iox2_send_errors`, `record_rows_dropped`, `watchdog_trips`, `epoch`, `boot_id`.
+    /// Status JSON (with its `transport` diagnostics).
     pub fn status_json(&self) -> Option<Vec<u8>> {
-        let st = self.status()?;
-        let rs = (*self.status.lock().ok()?)?;
-        let mut v = serde_json::to_value(&st).ok()?;
-        let c = &self.counters;
-        if let Some(o) = v.as_object_mut() {
-            o.insert(
-                "transport".into(),
-                serde_json::json!({
-                    "states_published": rs.states_published,
-                    "states_dropped": get(&c.states_dropped),
-                    "oversized": get(&c.oversized),
-                    "zenoh_commands": get(&c.zenoh_commands),
-                    "iox2_commands": get(&c.iox2_commands),
-                    "iox2_send_errors": get(&c.iox2_send_errors),
-                    "record_rows_dropped": rs.record_rows_dropped,
-                    "watchdog_trips": rs.commands.watchdog_trips,
-                    "epoch": rs.epoch,
-                    "boot_id": self.boot_id,
-                }),
-            );
-        }
-        serde_json::to_vec(&v).ok()
+        encode_json(&self.status()?).ok()
     }
 }
 

@@ -45,7 +45,7 @@ use crate::config::{ZenohMode, ZenohSettings};
 use crate::runtime::{CommandSource, IncomingCommand, OutgoingState, RuntimeStatus, StateSink};
 
 /// Default listen endpoint when none is configured (peer / router mode).
-pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
+pub use crate::defaults::ZENOH_LISTEN as DEFAULT_LISTEN;
 
 fn zerr(e: impl std::fmt::Display) -> TransportError {
     TransportError::Zenoh(e.to_string())

@@ -13,7 +13,8 @@ use aeroplant::closed_form;
 use aeroplant::io::case::{load_case, rigid_modes_from_mass};
 use aeroplant::model::{Case, ControlDerivatives, Derivatives, FlightCondition, MassProps, Reference};
 use aeroplant::unified;
-use rand::{rngs::SmallRng, Rng, SeedableRng};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng as SmallRng;
 
 const TOL: f64 = 1e-10;
 

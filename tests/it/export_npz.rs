@@ -1,21 +1,14 @@
 //! `aeroplant assemble` → `aeroplant export --format npz` → numpy (an independent reader)
-//! reproduces the eigenvalues of A and the names. Needs the Python venv that `.ci/run`
-//! creates (`tools/python/setup.sh`); set AEROPLANT_PYTHON to use another interpreter.
+//! reproduces the eigenvalues of A and the names. numpy comes from the repo's Python venv,
+//! made on first use ([`crate::python_venv`]).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+use crate::harness::python;
 use std::process::Command;
 
 use aeroplant::artifact::ModelArtifact;
 use nalgebra::Complex;
-
-pub fn python() -> PathBuf {
-    if let Ok(p) = std::env::var("AEROPLANT_PYTHON") {
-        return PathBuf::from(p);
-    }
-    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/python/.venv/bin/python");
-    assert!(venv.exists(), "no Python venv at {}: run tools/python/setup.sh (CI does it in .ci/run)", venv.display());
-    venv
-}
 
 #[test]
 fn numpy_reads_npz_and_reproduces_eigenvalues() {

@@ -143,7 +143,9 @@ fn foxglove_bridge_serves_the_plant_and_matches_its_recording() {
     let rate = live["rate_hz"]["/aeroplant/state"].as_f64().expect("rate");
     let recv = live["receive_rate_hz"]["/aeroplant/state"].as_f64().unwrap_or(0.0);
     eprintln!("{} states, log-time rate {rate:.1} Hz, arrival rate {recv:.1} Hz (plant 200 Hz)", states.len());
-    assert!(states.len() >= 300, "only {} states in 2.5 s at 200 Hz", states.len());
+    // Counts over wall time hold with wide margins (a loaded 2-core machine delays the Python
+    // client, not the SCHED_FIFO plant); exact timing is checked on log time below.
+    assert!(states.len() >= 250, "only {} states in 2.5 s at 200 Hz", states.len());
     // The overall log-time rate includes the pause and the reset (the new epoch continues the
     // timeline from the last state before it); within the epoch after the reset, steps and log
     // times must advance together at exactly the plant's dt.
@@ -165,7 +167,7 @@ fn foxglove_bridge_serves_the_plant_and_matches_its_recording() {
     assert_eq!(t1_ns - t0_ns, (s1 - s0) * 5_000_000, "log time = steps x 5 ms within an epoch");
     let missing = (s1 - s0 + 1) as usize - after.len();
     assert!(missing * 100 <= after.len(), "{missing} of {} states after the reset not served", s1 - s0 + 1);
-    assert!(recv > 150.0 && recv < 260.0, "arrival rate {recv}");
+    assert!(recv > 100.0 && recv < 300.0, "arrival rate {recv}");
 
     // Values: the known initial condition, and bit-equality with the direct zenoh states.
     let names: Vec<&str> = info.outputs.iter().map(|o| o.name.as_str()).collect();

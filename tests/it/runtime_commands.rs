@@ -103,6 +103,8 @@ fn run_watchdog(policy: WatchdogPolicy) -> (Vec<OutgoingState>, Runtime<MockCloc
     let settings = RuntimeSettings {
         mode: Mode::FreeRunning,
         watchdog: WatchdogSettings { timeout_ns: 50_000_000, policy },
+        // A mock clock: no real-time thread setup (the default is SCHED_FIFO).
+        realtime: aeroplant::runtime::RealtimeSettings::OFF,
         ..Default::default()
     };
     let clock = MockClock::new(5_000_000_000);

@@ -142,7 +142,11 @@ fn lockstep_is_bit_identical_across_runs_pauses_and_offline() {
 
 #[test]
 fn control_operations_are_acknowledged_or_refused_with_a_reason() {
-    let settings = RuntimeSettings { mode: Mode::FreeRunning, ..Default::default() };
+    let settings = RuntimeSettings {
+        mode: Mode::FreeRunning,
+        realtime: aeroplant::runtime::RealtimeSettings::OFF,
+        ..Default::default()
+    };
     let mut rt = Runtime::new(plant(), settings, MockClock::new(1_000)).unwrap();
     let (mut cli, mut srv) = loopback::control(16);
     let (mut stx, mut srx) = loopback::states(1024);

@@ -15,7 +15,8 @@ use aeroplant::unified::aeroelastic::{direct_transfer, state_space_transfer, Ela
 use aeroplant::unified::Scenario;
 use clap::Parser;
 use nalgebra::Complex;
-use rand::{rngs::SmallRng, Rng, SeedableRng};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng as SmallRng;
 
 #[derive(Parser)]
 struct Wrap {

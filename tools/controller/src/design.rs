@@ -39,8 +39,8 @@ use nalgebra::{Complex, DMatrix, DVector};
 
 use aeroplant::analysis::recover::recover;
 use aeroplant::artifact::ModelArtifact;
-use aeroplant::cli::model_args::{self, ModelArgs};
-use aeroplant::config::PlantConfig;
+use aeroplant::cli::model_args::ModelArgs;
+use aeroplant::config::PlantSpec;
 use aeroplant::plant::{combine, eigenvalues_balanced, zoh, ActuatorSpec};
 use aeroplant::statespace::ContinuousModel;
 use aeroplant::unified::aeroelastic::ElasticSelection;
@@ -403,9 +403,9 @@ pub struct Design {
 
 /// The design on the flight-dynamics scenario of `case_dir`.
 pub fn design(case_dir: &Path, w: &Weights, scenario: ScenarioSpec) -> Result<Design> {
-    let loaded = model_args::load(case_dir)?;
-    let args = model_args(&["--scenario", "flight-dynamics"])?;
-    let res = model_args::assemble_with(&loaded, &args, Scenario::FlightDynamics, ElasticSelection::All)?.result;
+    let loaded = aeroplant::spec::load(case_dir)?;
+    let spec = aeroplant::spec::ModelOptions::scenario("flight-dynamics").validate()?;
+    let res = aeroplant::spec::build_with(&loaded, &spec, Scenario::FlightDynamics, ElasticSelection::All)?.result;
     let rec = recover(&res.assembled).ok_or_else(|| anyhow!("flight-dynamics model has no unit rigid modes"))?;
     let surfaces = res.assembled.model.surfaces.clone();
     let nc = surfaces.len();
@@ -485,7 +485,7 @@ pub fn design(case_dir: &Path, w: &Weights, scenario: ScenarioSpec) -> Result<De
 }
 
 /// The actuators and rate of a plant configuration file.
-pub fn plant_actuators(cfg: &PlantConfig, surfaces: &[String]) -> Result<Vec<ActuatorSpec>> {
+pub fn plant_actuators(cfg: &PlantSpec, surfaces: &[String]) -> Result<Vec<ActuatorSpec>> {
     cfg.actuator_specs(surfaces).map_err(|e| anyhow!("{e}"))
 }
 

@@ -30,6 +30,8 @@ enum RunMode {
     /// Take the plant's mode from its Info.
     Auto,
     Lockstep,
+    /// The protocol's word (`Mode::FreeRunning`'s name); `free-running` is accepted too.
+    #[value(name = "free_running", alias = "free-running")]
     FreeRunning,
 }
 

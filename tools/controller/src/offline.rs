@@ -13,14 +13,14 @@ use std::path::Path;
 use anyhow::{anyhow, bail, Result};
 
 use aeroplant::artifact::ModelArtifact;
-use aeroplant::config::{load_config, PlantConfig};
+use aeroplant::config::{load_config, PlantSpec};
 use aeroplant::plant::{DiscretePlant, StepOutcome};
 use aeroplant::runtime::{dt_ns, CommandProcessor, IncomingCommand};
 
 use crate::{ControlLaw, Doublet, Gains, References, SurfaceSpec, Trajectory};
 
 /// The plant the daemon would build from `model` (artifact JSON) and `config` (plant.toml).
-pub fn build_plant(model: &Path, config: &Path) -> Result<(DiscretePlant, PlantConfig)> {
+pub fn build_plant(model: &Path, config: &Path) -> Result<(DiscretePlant, PlantSpec)> {
     let art = ModelArtifact::read(model).map_err(|e| anyhow!("{e}"))?;
     let cfg = load_config(config).map_err(|e| anyhow!("{e}"))?;
     let plant = cfg.build_plant(&art.model).map_err(|e| anyhow!("{}: {e}", model.display()))?;
@@ -60,7 +60,7 @@ pub fn closed_loop(plant: &mut DiscretePlant, gains: &Gains, doublet: &Doublet, 
 }
 
 /// [`closed_loop`] flying through `gust` (the plant config's turbulence and gusts, see
-/// `PlantConfig::gust_input`), sampled as the daemon's runtime samples it, so a lockstep run
+/// `PlantSpec::gust_input`), sampled as the daemon's runtime samples it, so a lockstep run
 /// against a daemon with the same config is bit-identical.
 pub fn closed_loop_through(
     plant: &mut DiscretePlant,

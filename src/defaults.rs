@@ -1,0 +1,135 @@
+//! Every default of the plant side, once, with its reason: what `aeroplant run`, `simulate`,
+//! `fmu`, the Foxglove bridge and the benches get for a key of `plant.toml` (or a flag) that is
+//! not given. [`crate::config`] fills a [`crate::config::PlantSpec`] from these and nothing else;
+//! the runtime's, the recorder's and the transports' `Default` impls use the same constants, so
+//! a default cannot differ between the file, the library and the daemon.
+//!
+//! The model side (fit range, weights, lag counts, the gate's thresholds) has its own single
+//! place: [`crate::spec`] and [`crate::rfa::policy`].
+//!
+//! A leaf module (it imports nothing of the crate): the runtime, the plant and the transports
+//! depend on it, never the other way round. Enum-valued defaults are given by their
+//! configuration words (what `plant.toml` says), and each enum's `Default` is the value its word
+//! names. Tests (`tests/it/defaults.rs`) check that the validated spec of a file that gives only
+//! `rate_hz` equals these constants field by field, and that the library's `Default` impls agree.
+
+use aeroplant_proto::Mode;
+
+/// Plant id (one zenoh key chunk / iceoryx2 service name part).
+pub const PLANT_ID: &str = "plant0";
+
+/// Step rate when neither the file nor `--rate` gives one (`simulate`, `fmu`, and `run` without
+/// a file). 1 kHz resolves the bundled model's elastic modes (up to ~40 Hz with 13 modes) with
+/// 25 steps per period and the 20 rad/s actuators with 300; a file must state its rate.
+pub const RATE_HZ: f64 = 1000.0;
+
+/// Highest step rate a file or flag may ask for: above 1 MHz a step (µs) is below what a
+/// general-purpose host can pace.
+pub const MAX_RATE_HZ: f64 = 1e6;
+
+/// Free-running: the plant is a real-time plant first; lockstep and batch are opt-in.
+pub const MODE: Mode = Mode::FreeRunning;
+
+/// Drop missed ticks (sim time lags wall time by what was skipped) rather than bursting to catch
+/// up: a burst would feed a controller a compressed time history.
+pub const OVERRUN_POLICY: &str = "skip";
+
+/// `wait = "slices-spin"` (see [`crate::runtime::WaitStrategy`] and `docs/pacing.md`): on a VM a
+/// whole-period sleep wakes late far more often than a short one.
+pub const WAIT: &str = "slices-spin";
+/// Slice of `slices` and `slices-spin`, ns.
+pub const SLEEP_SLICE_NS: u64 = 100_000;
+/// Spin margin of `sleep-spin`, ns.
+pub const SLEEP_SPIN_MARGIN_NS: u64 = 200_000;
+/// Spin margin of `slices-spin`, ns (at most a quarter of the period is spun, so 10 kHz still
+/// leaves three quarters of each period to the other threads).
+pub const SLICES_SPIN_MARGIN_NS: u64 = 100_000;
+
+/// Publish every step.
+pub const STATE_DECIMATION: u32 = 1;
+
+/// An unstable plant (flutter, fast divergence) is refused unless asked for.
+pub const ALLOW_UNSTABLE: bool = false;
+
+/// SCHED_FIFO for the real-time thread (best effort: without the permission, one warning and
+/// SCHED_OTHER). Measured with the bundled model at 1 kHz, free-running, 30 s on a 2-vCPU VM
+/// with zenoh and the I/O thread running: SCHED_OTHER p99.9 lateness 524 µs, max 3.6 ms, 4
+/// deadline misses; SCHED_FIFO 80 p99.9 0.13 µs, max 0.31 ms, no miss (docs/pacing.md). A plant
+/// that steps late is a wrong plant for a controller test, so on is the default.
+pub const SCHED_FIFO: bool = true;
+/// SCHED_FIFO priority: above threaded interrupt handlers (50), so they do not delay a step,
+/// and below the kernel's per-CPU migration and watchdog threads (99).
+pub const SCHED_PRIORITY: i32 = 80;
+/// `mlockall` stays opt-in: with MCL_FUTURE, an unprivileged process whose RLIMIT_MEMLOCK is
+/// small gets later allocations refused once the limit is reached (a crash, not a warning), and
+/// SCHED_FIFO alone already gave the figures above.
+pub const MLOCKALL: bool = false;
+
+/// Actuator order: 3, the ZAERO ASE form a0 / (s³ + a2 s² + a1 s + a0), which gives the model's
+/// δ, δ̇ and δ̈ inputs without feedthrough.
+pub const ACTUATOR_ORDER: i64 = 3;
+/// Actuator bandwidth of the third-order Butterworth form, rad/s (≈ 3.2 Hz: a typical
+/// electro-hydraulic surface actuator).
+pub const ACTUATOR_BANDWIDTH_RAD_S: f64 = 20.0;
+/// Damping ratio of the optional second-order form.
+pub const ACTUATOR_ZETA: f64 = 0.7;
+/// Position limits, rad (±20°).
+pub const ACTUATOR_MIN_RAD: f64 = -0.349_065_850_398_865_9;
+/// Position limits, rad (±20°).
+pub const ACTUATOR_MAX_RAD: f64 = 0.349_065_850_398_865_9;
+/// Rate limit, rad/s (60 °/s).
+pub const ACTUATOR_RATE_RAD_S: f64 = 1.047_197_551_196_597_6;
+/// Trim deflection of the command coordinates, rad.
+pub const ACTUATOR_TRIM_RAD: f64 = 0.0;
+
+/// Watchdog timeout, ms: 100 control periods of a 1 kHz controller, and above the scheduling
+/// jitter of a loaded host, so a live controller never trips it.
+pub const WATCHDOG_TIMEOUT_MS: f64 = 100.0;
+/// A silent controller gets the surfaces commanded back to trim (the safe state of a plant test).
+pub const WATCHDOG_POLICY: &str = "return-to-trim";
+
+/// Divergence bound on ‖x‖₂: far above any physical perturbation state, far below overflow.
+pub const MAX_STATE_NORM: f64 = 1e6;
+
+/// Recorder ring between the real-time thread and the writer, rows: 8 s at 1 kHz of writer stall.
+pub const RING_ROWS: usize = 8192;
+
+/// zenoh listen endpoint when none is configured (peer / router mode): loopback only, so a plant
+/// is not reachable from the network unless its configuration says so.
+pub const ZENOH_LISTEN: &str = "tcp/127.0.0.1:7447";
+
+/// `aeroplant run` without a configuration file serves both transports (the file's own default
+/// is off: a file lists what it wants).
+pub const RUN_WITHOUT_FILE_TRANSPORTS: bool = true;
+
+/// The runtime stores a fresh Status for Info/Status queries this often (free-running and batch;
+/// lockstep stores one every step, so a controller sees the counters of its own step).
+pub const STATUS_STORE_HZ: f64 = 20.0;
+/// zenoh publishes the stored Status this often (`--status-hz`): a dashboard rate.
+pub const STATUS_PUBLISH_HZ: f64 = 4.0;
+/// Longest wait of a Control request for the runtime's answer (`--control-timeout-ms`).
+pub const CONTROL_TIMEOUT_MS: u64 = 2000;
+/// Control requests admitted back to back before the rate limit applies.
+pub const CONTROL_BURST: f64 = 32.0;
+/// Sustained control requests per second admitted (no legitimate controller needs more: a
+/// reset, an initial condition, a pause now and then).
+pub const CONTROL_RATE_HZ: f64 = 100.0;
+
+/// iceoryx2: subscribers per state service.
+pub const IOX2_MAX_SUBSCRIBERS: usize = 16;
+/// iceoryx2: controllers (command publishers / clients) per service.
+pub const IOX2_MAX_CONTROLLERS: usize = 8;
+
+/// Lockstep / pause: idle sleep between polls when the command source cannot wake the runtime
+/// on arrival, ns (the latency such a source costs a step at most).
+pub const LOCKSTEP_IDLE_NS: u64 = 20_000;
+/// Lockstep: longest blocking wait for a command when the source wakes the runtime on arrival,
+/// ns (bounds what a lost wake-up costs; the watchdog and control requests are looked at after
+/// each wait).
+pub const LOCKSTEP_WAIT_NS: u64 = 1_000_000;
+/// Lockstep: re-publish the current state while waiting this often, ns (wall time), so a
+/// controller that joined late or lost a sample gets the state it must answer.
+pub const LOCKSTEP_REPUBLISH_NS: u64 = 100_000_000;
+/// Control requests handled per tick at most (a burst cannot delay a step by more than this
+/// many small requests).
+pub const MAX_CONTROLS_PER_TICK: u32 = 8;
