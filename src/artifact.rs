@@ -17,8 +17,11 @@ pub const FORMAT: &str = "aeroplant-model";
 /// gate's figures (`gate`); a version-1 file is still read (both fields absent). v3: modal
 /// outputs are named as on the wire (`eta_<j>`, `eta_dot_<j>` with the mode name as `label`;
 /// v1/v2 said `xi:<mode>`, `xidot:<mode>`) and nondimensional units are `1` (was `-`); older
-/// files are renamed on reading ([`migrate_output_names`]).
-pub const FORMAT_VERSION: u32 = 3;
+/// files are renamed on reading ([`migrate_output_names`]). v4: the model family (`family`:
+/// the fitted matrices before derivative substitution, structure, mode selection, reference
+/// data and trim law) so that a plant can move the model through the flight envelope; older
+/// files still load and run at their one condition.
+pub const FORMAT_VERSION: u32 = 4;
 /// Oldest format version this build reads.
 pub const MIN_FORMAT_VERSION: u32 = 1;
 
@@ -57,6 +60,9 @@ pub struct ModelArtifact {
     pub format_version: u32,
     pub provenance: Provenance,
     pub model: ContinuousModel,
+    /// The model at any flight condition of the case (v4; None in older files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub family: Option<crate::envelope::ModelFamily>,
 }
 
 #[derive(Debug, Error)]
@@ -75,7 +81,12 @@ pub enum ArtifactError {
 
 impl ModelArtifact {
     pub fn new(provenance: Provenance, model: ContinuousModel) -> Self {
-        ModelArtifact { format: FORMAT.into(), format_version: FORMAT_VERSION, provenance, model }
+        ModelArtifact { format: FORMAT.into(), format_version: FORMAT_VERSION, provenance, model, family: None }
+    }
+
+    pub fn with_family(mut self, family: crate::envelope::ModelFamily) -> Self {
+        self.family = Some(family);
+        self
     }
 
     /// A short hash of the model matrices and names (for `info` replies).

@@ -5,7 +5,7 @@
 //!
 //! | topic | schema | fields (besides `epoch`, `step_index`, `sim_time_s`) | recording | live |
 //! |---|---|---|---|---|
-//! | `/aeroplant/state` | `aeroplant.State` | `u`, `w`, `q`, `theta`, `beta`, `p`, `r`, `phi` (stability axes, perturbation from trim) | every step | every state |
+//! | `/aeroplant/state` | `aeroplant.State` | `u`, `w`, `q`, `theta`, `beta`, `p`, `r`, `phi` (stability axes, perturbation from trim), and the totals `total_V_m_s`, `total_alpha_rad`, `total_theta_rad` (trim of the condition now + perturbation) | every step | every state |
 //! | `/aeroplant/modal` | `aeroplant.Modal` | `eta_<i>`, `eta_dot_<i>` (modal coordinates and rates) | every step | every state |
 //! | `/aeroplant/surfaces` | `aeroplant.Surfaces` | `delta_<surface>` (actual deflections, rad) | every step | every state |
 //! | `/aeroplant/sensors` | `aeroplant.Sensors` | `<sensor>_fx` … `<sensor>_dz` (when the model has sensors) | every step | every state |
@@ -101,9 +101,12 @@ impl Kind {
     }
 
     /// Which output channel an output name belongs to (the protocol's naming scheme:
-    /// the rigid-body names, `eta_*`, `delta_<surface>`, the gust angles, else a sensor).
+    /// the rigid-body names and totals, `eta_*`, `delta_<surface>`, the gust angles, else a
+    /// sensor).
     fn of_output(name: &str, surfaces: &[String]) -> Kind {
-        if aeroplant_proto::outputs::RIGID_BODY.iter().any(|(n, _)| *n == name) {
+        if aeroplant_proto::outputs::RIGID_BODY.iter().any(|(n, _)| *n == name)
+            || aeroplant_proto::outputs::TOTALS.iter().any(|(n, _, _)| *n == name)
+        {
             Kind::State
         } else if name.starts_with("eta_") {
             Kind::Modal

@@ -28,6 +28,7 @@
 //! | `[recording]` | `csv`, `mcap` (paths), `ring_capacity` (rows) | none, none, 8192 |
 //! | `[transports.zenoh]` | `enabled`, `mode` (`peer`\|`client`\|`router`), `listen`, `connect` (endpoint lists), `config_file` | false, peer, [], [], none |
 //! | `[transports.iceoryx2]` | `enabled` | false |
+//! | `[schedule]` | the flight condition over sim time: `file` (CSV `t_s,V_m_s[,altitude_m\|,rho_kg_m3]`, relative to the config file) or inline `t_s`, `V_m_s`, `altitude_m` \| `rho_kg_m3` arrays; needs an artifact with a model family (`docs/envelope.md`) | none |
 //!
 //! Per-surface actuator overrides are merged key by key over `[actuators.default]`; giving
 //! `bandwidth_rad_s` in an override drops the default's `a0/a1/a2` and vice versa. For order 2,
@@ -111,6 +112,7 @@ struct RawConfig {
     transports: Option<RawTransports>,
     turbulence: Option<crate::disturbance::TurbulenceConfig>,
     gust: Option<Vec<crate::disturbance::GustConfig>>,
+    schedule: Option<crate::envelope::schedule::RawSchedule>,
 }
 
 #[derive(Debug, Deserialize, Default, Clone)]
@@ -247,6 +249,9 @@ pub struct PlantSpec {
     /// `[turbulence]` and `[[gust]]`: what the plant flies through (needs a model with gust
     /// inputs). Checked against the model and the trim airspeed by [`PlantSpec::gust_input`].
     pub disturbance: crate::disturbance::DisturbanceConfig,
+    /// `[schedule]`: the flight condition over sim time (needs a model artifact with a model
+    /// family).
+    pub schedule: Option<crate::envelope::Schedule>,
 }
 
 /// Command-line values that replace the file's. They are written into the raw configuration
@@ -744,7 +749,19 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantSpec, 
             turbulence: raw.turbulence,
             gust: raw.gust.unwrap_or_default(),
         },
+        schedule: match &raw.schedule {
+            None => None,
+            Some(s) => Some(crate::envelope::Schedule::from_raw(s, base_dir).map_err(|e| {
+                let m = e.to_string();
+                let m = m.strip_prefix("schedule: [schedule]: ").unwrap_or(&m).to_string();
+                ctx.err(Some("schedule"), if raw_schedule_file(s) { "file" } else { "t_s" }, m)
+            })?),
+        },
     })
+}
+
+fn raw_schedule_file(s: &crate::envelope::schedule::RawSchedule) -> bool {
+    s.file.is_some()
 }
 
 /// Reads and validates a config file (messages name it by its file name).

@@ -208,6 +208,34 @@ pub fn bundled_model() -> Result<(ModelArtifact, PathBuf)> {
     Ok((a, cache))
 }
 
+/// The moving flight condition of a plant whose artifact has a model family (with the config's
+/// `[schedule]`); None for an older artifact, which then runs at its one condition.
+pub fn envelope_for(
+    cfg: &PlantSpec,
+    artifact: &ModelArtifact,
+    plant: &crate::plant::DiscretePlant,
+    model_path: &Path,
+) -> Result<Option<crate::runtime::envelope::EnvelopeRt>> {
+    let Some(family) = &artifact.family else {
+        if cfg.schedule.is_some() {
+            bail!(
+                "{}: [schedule]: the model artifact {} has no model family (assemble it again with this version)",
+                cfg.source,
+                model_path.display()
+            );
+        }
+        return Ok(None);
+    };
+    crate::runtime::envelope::for_family(
+        Some(family),
+        &artifact.model,
+        plant,
+        cfg.schedule.as_ref(),
+        cfg.mode == Mode::FreeRunning,
+    )
+    .map_err(|e| anyhow!("{}: model {}: {e}", cfg.source, model_path.display()))
+}
+
 /// The Info's fit summary from the artifact's provenance (None when the model had no fit).
 pub fn fit_summary(a: &ModelArtifact) -> Option<aeroplant_proto::FitSummary> {
     let p = &a.provenance;
@@ -407,6 +435,8 @@ impl Daemon {
         let keys = aeroplant_proto::keys::PlantKeys::new(&cfg.plant_id)?;
         let mut wire = Wire::new(keys, &plant, cfg.mode, &artifact.model_hash())?;
         wire.set_fit(fit_summary(&artifact))?;
+        let envelope = envelope_for(cfg, &artifact, &plant, &model_path)?;
+        wire.set_flight(envelope.as_ref().map(|e| crate::runtime::envelope::flight_status(&e.status())))?;
         let wire = Arc::new(wire);
 
         let mut settings = cfg.runtime_settings();
@@ -429,6 +459,9 @@ impl Daemon {
         let mut runtime = Runtime::new(plant, settings, MonotonicClock).map_err(|e| anyhow!("{e}"))?;
         if let Some(g) = gust {
             runtime.set_gust_input(g);
+        }
+        if let Some(e) = envelope {
+            runtime.set_envelope_rt(e);
         }
         if let Some(p) = producer {
             runtime.attach_recorder(p);
@@ -621,6 +654,29 @@ pub fn run_cli(args: &RunArgs) -> Result<()> {
         if rep.zenoh_closed { "" } else { "; zenoh close timed out" }
     );
     let _ = std::io::stdout().flush();
+    let t = &st.timing;
+    let free_running = st.flags & (crate::runtime::io::flags::LOCKSTEP | crate::runtime::io::flags::BATCH) == 0;
+    if t.ticks > 0 && free_running {
+        eprintln!(
+            "aeroplant: timing: {} ticks, {} deadline misses ({} host stalls), lateness p99.9 {:.1} us, max {:.1} us",
+            t.ticks,
+            t.deadline_misses,
+            t.host_stall_misses,
+            t.lateness_ns.p999 as f64 * 1e-3,
+            t.lateness_ns.max as f64 * 1e-3
+        );
+    }
+    if let Some(f) = &st.flight {
+        eprintln!(
+            "aeroplant: flight: V = {} m/s, rho = {:.5} kg/m3 (model at V = {} m/s), {} model updates, the last one {:.1} ms{}",
+            f.v_m_s,
+            f.rho_kg_m3,
+            f.model_v_m_s,
+            f.model_updates,
+            f.last_update_ns as f64 * 1e-6,
+            if f.held.is_empty() { String::new() } else { format!("; held: {}", f.held.as_str()) }
+        );
+    }
     if let RunEnd::Fault(t) = rep.run.end {
         bail!("runtime fault: deadline missed at tick {} (overrun_policy = fault)", t.index);
     }

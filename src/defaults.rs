@@ -133,3 +133,18 @@ pub const LOCKSTEP_REPUBLISH_NS: u64 = 100_000_000;
 /// Control requests handled per tick at most (a burst cannot delay a step by more than this
 /// many small requests).
 pub const MAX_CONTROLS_PER_TICK: u32 = 8;
+
+/// Flight envelope: a running plant rebuilds its model when V has moved this far from the
+/// model's condition, m/s. At the bundled case's 50 m/s, 0.5 m/s moves q by 2 %: the elastic
+/// roots by well under 1 % between updates, and one update per 0.25 s at a 2 m/s² ramp.
+pub const ENVELOPE_GRID_V_M_S: f64 = 0.5;
+/// ... or when ρ has moved by this fraction (about 40 m of ISA altitude near sea level).
+pub const ENVELOPE_GRID_RHO_REL: f64 = 0.004;
+/// Rate of a `set_flight_condition` move without a rate of its own, m/s² (a brisk acceleration
+/// of a transport or MALE aircraft; 0.2 g).
+pub const ENVELOPE_RATE_V_M_S2: f64 = 2.0;
+/// Climb or descent rate of such a move, m/s (2000 ft/min).
+pub const ENVELOPE_RATE_ALTITUDE_M_S: f64 = 10.16;
+/// Density change rate of a move given by ρ, per second, relative (≈ the 10 m/s climb at sea
+/// level).
+pub const ENVELOPE_RATE_RHO_REL_S: f64 = 0.001;

@@ -24,6 +24,7 @@ pub mod conventions;
 pub mod daemon;
 pub mod defaults;
 pub mod disturbance;
+pub mod envelope;
 pub mod fmu;
 pub mod io;
 pub mod model;

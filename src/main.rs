@@ -79,6 +79,11 @@ enum Command {
         /// or `sigma=<m/s>,L=<m>` (per axis: sigma_u, L_w, ...), `seed=<n>`, `axes=<uvw letters>`.
         #[arg(long)]
         turbulence: Option<String>,
+        /// Flight-condition schedule (CSV: `t_s,V_m_s` and `altitude_m` or `rho_kg_m3`), flown as
+        /// ramps between its rows; the model is rebuilt on the way (needs an artifact with a model
+        /// family). Replaces the config's `[schedule]`.
+        #[arg(long, value_name = "FILE.csv")]
+        schedule: Option<PathBuf>,
         /// Recording: `.csv` or `.mcap`.
         #[arg(short = 'o', long)]
         output: PathBuf,
@@ -211,6 +216,7 @@ fn run(cli: Cli) -> Result<()> {
             allow_unstable,
             gust,
             turbulence,
+            schedule,
             output,
         } => {
             let opts = simulate::SimOptions {
@@ -219,6 +225,7 @@ fn run(cli: Cli) -> Result<()> {
                 allow_unstable,
                 gusts: &gust,
                 turbulence: turbulence.as_deref(),
+                schedule: schedule.as_deref(),
             };
             emit(&simulate::run_simulate(&model_file, &opts, input.as_deref(), &doublet, duration, &output)?)?;
         }
@@ -229,6 +236,7 @@ fn run(cli: Cli) -> Result<()> {
                 allow_unstable,
                 gusts: &[],
                 turbulence: None,
+                schedule: None,
             };
             let s = fmu::export_fmu(&model_file, &opts, fmi, &output)?;
             emit(&format!(

@@ -7,10 +7,10 @@
 
 use std::path::PathBuf;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Trim flight condition (`[flight_condition]`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FlightCondition {
     /// True airspeed V.
     pub v: f64,
@@ -24,6 +24,9 @@ pub struct FlightCondition {
     pub alpha0_rad: f64,
     /// Body pitch attitude at trim.
     pub theta0_rad: f64,
+    /// Geopotential altitude of the condition, when the case (or the ISA point) states it.
+    #[serde(default)]
+    pub altitude_m: Option<f64>,
 }
 
 impl FlightCondition {
@@ -38,7 +41,7 @@ impl FlightCondition {
 }
 
 /// Reference values (`[reference]`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Reference {
     /// Wing area S (required when derivatives are given).
     pub s: Option<f64>,
@@ -52,7 +55,7 @@ pub struct Reference {
 
 /// Rigid-body mass properties in body axes at the c.g. The inertia tensor is
 /// [[Ixx, 0, −Ixz], [0, Iyy, 0], [−Ixz, 0, Izz]] with Ixz = +Σ m x z.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MassProps {
     pub m: f64,
     pub ixx: f64,
@@ -63,7 +66,7 @@ pub struct MassProps {
 
 /// Nondimensional stability derivatives in stability axes (per radian; rates normalised by
 /// c/(2V) for the longitudinal and b_span/(2V) for the lateral coefficients; u by V).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Derivatives {
     pub cl0: f64,
     pub cd0: f64,
@@ -99,7 +102,7 @@ pub struct Derivatives {
 
 /// Control derivatives of one surface (per radian of deflection, positive trailing edge down).
 /// Rate derivatives are per δ̇ c/(2V) (CL, CD, Cm) and per δ̇ b_span/(2V) (CY, Cl, Cn).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ControlDerivatives {
     pub surface: String,
     pub cl: f64,
@@ -117,7 +120,7 @@ pub struct ControlDerivatives {
 }
 
 /// Kind of a generalized coordinate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ModeKind {
     Rigid,
@@ -125,7 +128,7 @@ pub enum ModeKind {
 }
 
 /// One structural mode ξ_i.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Mode {
     pub name: String,
     pub kind: ModeKind,

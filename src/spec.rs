@@ -16,6 +16,7 @@ use thiserror::Error;
 
 use crate::analysis::gate::{self, GateReport, GateSettings};
 use crate::artifact::{ModelArtifact, Provenance};
+use crate::envelope::{AtPoint, MachAero, ModelFamily, PointSpec};
 use crate::io::case::load_case;
 use crate::model::Case;
 use crate::rfa::policy::{KWeights, PhysicsFit};
@@ -42,6 +43,8 @@ pub enum SpecError {
     Assembly(#[from] unified::AssemblyError),
     #[error(transparent)]
     Gate(#[from] gate::GateError),
+    #[error(transparent)]
+    Envelope(#[from] crate::envelope::EnvelopeError),
 }
 
 fn bad(name: &'static str, message: String) -> SpecError {
@@ -89,6 +92,9 @@ pub struct ModelOptions {
     pub mach_set: Option<String>,
     /// Refuse a model whose gate figures exceed the thresholds.
     pub strict: bool,
+    /// Assemble at this flight condition (`V=<m/s>[,altitude=<m>|,rho=<kg/m3>]`) instead of the
+    /// case's, on the case's fit.
+    pub at: Option<String>,
 }
 
 /// Validated options with every default filled in.
@@ -110,6 +116,8 @@ pub struct ModelSpec {
     pub v_max: Option<f64>,
     pub actuator_bandwidth_rad_s: Option<f64>,
     pub gate: GateSettings,
+    /// The flight condition to assemble at (None: the case's).
+    pub at: Option<PointSpec>,
 }
 
 pub fn parse_scenario(s: &str) -> Result<Scenario, SpecError> {
@@ -236,6 +244,10 @@ impl ModelOptions {
             v_max: positive("--v-max", self.v_max)?,
             actuator_bandwidth_rad_s: bw.map(|hz| 2.0 * std::f64::consts::PI * hz),
             gate: GateSettings { strict: self.strict, ..GateSettings::default() },
+            at: match self.at.as_deref() {
+                None => None,
+                Some(a) => Some(PointSpec::parse(a).map_err(|e| bad("--at", e.to_string()))?),
+            },
         })
     }
 }
@@ -328,6 +340,10 @@ pub struct Built {
     /// The speed-independent part (None for a derivatives-only case).
     pub prepared: Option<Prepared>,
     pub gate: Option<GateReport>,
+    /// The model at any condition of the envelope, on this fit.
+    pub family: ModelFamily,
+    /// The condition of `--at`, when given (the result is assembled there).
+    pub at: Option<AtPoint>,
 }
 
 impl Built {
@@ -347,6 +363,23 @@ impl Built {
         if let Some(g) = &self.gate {
             out.push(format!("aeroplant: {}", g.summary()));
             for w in &g.warnings {
+                out.push(format!("aeroplant: warning: {w}"));
+            }
+        }
+        if let Some(a) = &self.at {
+            let c = &a.condition;
+            out.push(format!(
+                "aeroplant: at V = {} m/s, rho = {:.6} kg/m3{}, Mach {:.4}, q = {:.2} Pa: alpha0 = {:.4} deg, trim {}; tables {}",
+                c.v_m_s,
+                c.rho_kg_m3,
+                c.altitude_m.map(|h| format!(" (ISA {h} m)")).unwrap_or_default(),
+                c.mach,
+                c.q_pa,
+                a.trim.alpha0_rad.to_degrees(),
+                self.family.trim.method,
+                a.mach_tables
+            ));
+            for w in &a.warnings {
                 out.push(format!("aeroplant: warning: {w}"));
             }
         }
@@ -390,6 +423,17 @@ pub fn build_with(
             if let (Some(d), Some(m)) = (&l.case.derivatives, &l.case.mass) {
                 aero.substitute_rigid(&unified::derivatives::rigid_aero(d, &l.case.flight, &l.case.reference, m));
             }
+            let zero = unified::AeroMatrices::zeros(6, l.case.surfaces.len());
+            let parts = aeroelastic::Parts {
+                scenario,
+                mode_idx: &[0, 1, 2, 3, 4, 5],
+                structure: &structure,
+                aero_fit: &zero,
+                enforce_invariance: false,
+            };
+            let tables = vec![MachAero { label: "derivatives".into(), mach: l.case.flight.mach, aero: zero.clone() }];
+            let v = l.case.flight.v;
+            let family = ModelFamily::new(&l.case, parts, tables, spec.v_min.unwrap_or(v).min(v), v)?;
             let result = AssemblyResult {
                 assembled,
                 mode_idx: (0..6).collect(),
@@ -402,14 +446,84 @@ pub fn build_with(
                 physics: None,
                 gust_fit: None,
             };
-            Ok(Built { result, prepared: None, gate: None })
+            at_point(Built { result, prepared: None, gate: None, family, at: None }, l, spec)
         }
         Some(mats) => {
             let (prep, report) = fit_gated(l, mats, spec, scenario, elastic)?;
             let result = aeroelastic::finish(&l.case, &prep, &l.case.flight)?;
-            Ok(Built { result, prepared: Some(prep), gate: Some(report) })
+            let family = family_of(l, mats, spec, &prep)?;
+            at_point(Built { result, prepared: Some(prep), gate: Some(report), family, at: None }, l, spec)
         }
     }
+}
+
+/// The family of a fitted model: the fit's matrices per Mach table (the spec's table as
+/// fitted; every other table of the case on its lag states, see
+/// [`aeroelastic::fit_other_mach`]), and the speeds the fit covers.
+pub fn family_of(l: &Loaded, mats: &CaseMatrices, spec: &ModelSpec, prep: &Prepared) -> Result<ModelFamily, SpecError> {
+    let v = l.case.flight.v;
+    let primary = spec.mach_index(mats)?;
+    let mut tables = Vec::with_capacity(mats.aero.len());
+    for (i, t) in mats.aero.iter().enumerate() {
+        let aero = if i == primary { prep.aero_fit.clone() } else { other_mach(l, mats, spec, prep, i)? };
+        tables.push(MachAero { label: t.label.clone(), mach: t.mach, aero });
+    }
+    let v_min = spec.v_min.unwrap_or(v).min(v);
+    Ok(ModelFamily::new(&l.case, prep.parts(), tables, v_min, spec.v_max.unwrap_or(v).max(v))?)
+}
+
+/// Another Mach table's fitted aerodynamics on the lag roots of `prep`: a Roger fit is the
+/// same fit (range, weights, slope constraints of the policy) with the roots pinned and not
+/// optimised, so its D(pI − R)⁻¹E keeps E (stacked identities) and R; a minimum-state fit holds
+/// D and R ([`aeroelastic::fit_other_mach`]).
+fn other_mach(
+    l: &Loaded,
+    mats: &CaseMatrices,
+    spec: &ModelSpec,
+    prep: &Prepared,
+    set: usize,
+) -> Result<unified::AeroMatrices, SpecError> {
+    if prep.rfa.method != "roger" || !prep.scenario.has_lags() {
+        return Ok(aeroelastic::fit_other_mach(&l.case, mats, prep, set)?.0);
+    }
+    let names: Vec<String> = prep
+        .mode_idx
+        .iter()
+        .filter(|&&i| l.case.modes[i].kind == crate::model::ModeKind::Elastic)
+        .map(|&i| l.case.modes[i].name.clone())
+        .collect();
+    let elastic = if names.is_empty() { ElasticSelection::FirstN(0) } else { ElasticSelection::Names(names) };
+    let mut opts = spec.assembly_options(mats, prep.scenario, elastic)?;
+    opts.mach_set = set;
+    if opts.v_max.is_none() {
+        opts.v_max = Some(l.case.flight.v.max(spec.v_min.unwrap_or(0.0)));
+    }
+    let roots = prep.rfa.lag_roots();
+    match &mut opts.physics {
+        Some(p) => {
+            p.lags = Some(LagRule::List(roots));
+            p.n_lags = None;
+            p.optimise = false;
+        }
+        None => opts.fit.lags = LagRule::List(roots),
+    }
+    let other = aeroelastic::prepare(&l.case, mats, &opts)?;
+    if other.mode_idx != prep.mode_idx {
+        return Err(bad("--mach-set", format!("Mach set {} selects other modes", mats.aero[set].label)));
+    }
+    Ok(other.aero_fit)
+}
+
+/// With `--at`: the model at that condition replaces the case's in `b.result`.
+fn at_point(mut b: Built, l: &Loaded, spec: &ModelSpec) -> Result<Built, SpecError> {
+    let Some(p) = &spec.at else { return Ok(b) };
+    let cond = p.resolve(&l.case.flight)?;
+    let at = b.family.at(&cond)?;
+    b.result.assembled = at.assembled.clone();
+    b.result.aero = at.aero.clone();
+    b.result.invariance_max_correction = at.invariance_max_correction;
+    b.at = Some(at);
+    Ok(b)
 }
 
 /// The fit of `scenario`/`elastic` that [`build_with`] assembles (and `aeroplant fit`
@@ -531,5 +645,5 @@ pub fn artifact(case_dir: &Path, l: &Loaded, b: &Built) -> ModelArtifact {
         gust_fit: res.gust_fit.clone(),
         generator: format!("aeroplant {}", env!("CARGO_PKG_VERSION")),
     };
-    ModelArtifact::new(prov, asm.model.clone())
+    ModelArtifact::new(prov, asm.model.clone()).with_family(b.family.clone())
 }

@@ -109,6 +109,21 @@ fn is_zero(n: &usize) -> bool {
     *n == 0
 }
 
+/// Serialise a vector as a list.
+pub mod vector {
+    use nalgebra::DVector;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &DVector<f64>, s: S) -> Result<S::Ok, S::Error> {
+        v.as_slice().serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<DVector<f64>, D::Error> {
+        let v: Vec<f64> = Deserialize::deserialize(d)?;
+        Ok(DVector::from_vec(v))
+    }
+}
+
 /// Serialise a matrix as a list of rows (row-major), the form numpy and JSON readers expect.
 pub mod rows {
     use nalgebra::DMatrix;

@@ -75,6 +75,57 @@ pub struct Status {
     /// counters). Absent from older plants; readers that do not need it ignore it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub transport: Option<TransportStats>,
+    /// The flight condition now, when the plant can move through its envelope. Absent from
+    /// older plants and for models without a model family.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flight: Option<FlightStatus>,
+}
+
+/// The flight condition of a plant (`Status.flight`, `Info.flight`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlightStatus {
+    /// True airspeed now, m/s (between model updates the condition runs ahead of the model).
+    #[serde(rename = "V_m_s")]
+    pub v_m_s: f64,
+    /// ISA altitude, when the condition is given by altitude.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub altitude_m: Option<f64>,
+    pub rho_kg_m3: f64,
+    pub mach: f64,
+    pub q_pa: f64,
+    /// Trim angle of attack and pitch attitude now.
+    pub alpha0_rad: f64,
+    pub theta0_rad: f64,
+    /// Trim deflections of the model in use (absolute, `Info.surfaces` order), rad.
+    pub trim_deflections_rad: Vec<f64>,
+    /// The condition of the model in use.
+    #[serde(rename = "model_V_m_s")]
+    pub model_v_m_s: f64,
+    pub model_rho_kg_m3: f64,
+    /// The Mach table(s) the model uses, e.g. `aero (Mach 0.15)`.
+    pub mach_tables: String,
+    /// Models rebuilt since the plant started.
+    pub model_updates: u64,
+    /// A schedule or move is changing the condition.
+    pub moving: bool,
+    /// Why the last move was stopped (the model there was refused), when it was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held: Option<String>,
+    /// Wall time of the last model update (assemble + discretise), s.
+    pub last_update_s: f64,
+    /// Least-damped elastic root of the model in use.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub least_damped_elastic: Option<LeastDampedRoot>,
+}
+
+/// A root λ = re + i·im of the plant's model (1/s, rad/s).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LeastDampedRoot {
+    pub mode: String,
+    pub re: f64,
+    pub im: f64,
+    pub damping_ratio: f64,
+    pub frequency_hz: f64,
 }
 
 /// Diagnostics of the plant's transports and recorder, cumulative since plant start.
@@ -185,6 +236,10 @@ pub struct Info {
     /// flutter are refused unless allowed). Absent when the model is stable.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub unstable_modes: Vec<UnstableModeInfo>,
+    /// The flight condition at start, when the plant can move through its envelope (then
+    /// `Status.flight` follows it). Absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flight: Option<FlightStatus>,
 }
 
 /// One unstable open-loop root of the model.
@@ -308,6 +363,26 @@ pub enum Control {
         amplitude_m_s: f64,
         #[serde(default, skip_serializing_if = "Option::is_none")]
         t0_s: Option<f64>,
+    },
+    /// Move the flight condition to true airspeed `V_m_s` and ISA altitude `altitude_m` or
+    /// density `rho_kg_m3` (neither: the case's density), at `rate_V_m_s2`,
+    /// `rate_altitude_m_s`, `rate_rho_rel_s` (omitted: the plant's defaults). The plant
+    /// rebuilds its model on the way (see `Status.flight`); refused when the model cannot move
+    /// (an artifact without a model family), the target is bad or outside the Mach tables, or
+    /// (lockstep, batch) the model there is one the plant's stability policy refuses.
+    SetFlightCondition {
+        #[serde(rename = "V_m_s")]
+        v_m_s: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        altitude_m: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rho_kg_m3: Option<f64>,
+        #[serde(default, rename = "rate_V_m_s2", skip_serializing_if = "Option::is_none")]
+        rate_v_m_s2: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rate_altitude_m_s: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rate_rho_rel_s: Option<f64>,
     },
 }
 

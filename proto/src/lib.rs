@@ -33,8 +33,9 @@ pub use codec::{
 pub use error::ProtoError;
 pub use iox::{CommandSample, StateSample, COMMAND_SAMPLE_SIZE, STATE_SAMPLE_SIZE};
 pub use json::{
-    decode_json, encode_json, Control, ControlReply, Counters, FitSummary, Info, JsonMessage, Mode, OutputInfo, Status,
-    SurfaceInfo, Timing, TransportStats, UnstableModeInfo, MAX_CONTROL_STEPS, MAX_JSON_LEN,
+    decode_json, encode_json, Control, ControlReply, Counters, FitSummary, FlightStatus, Info, JsonMessage,
+    LeastDampedRoot, Mode, OutputInfo, Status, SurfaceInfo, Timing, TransportStats, UnstableModeInfo,
+    MAX_CONTROL_STEPS, MAX_JSON_LEN,
 };
 pub use keys::PlantId;
 pub use messages::{flags, Command, State};

@@ -4,8 +4,10 @@
 //! Order: the 8 [`RIGID_BODY`] outputs, then `eta_1..eta_n` (modal coordinates), then
 //! `eta_dot_1..eta_dot_n` (modal rates), then `delta_<surface>` (actual deflections, in
 //! `Info.surfaces` order), then, when the model has them, the [`SENSOR`] outputs of each
-//! sensor (`<sensor>_fx` …, see [`sensor`]) and the gust angles (`w_gust`, `v_gust`, rad, the
-//! disturbance the plant is flying through). Mode numbers are 1-based.
+//! sensor (`<sensor>_fx` …, see [`sensor`]), the gust angles (`w_gust`, `v_gust`, rad, the
+//! disturbance the plant is flying through) and, for a model with the rigid-body outputs, the
+//! [`TOTALS`] (trim plus perturbation: continuous while the plant's flight condition moves).
+//! Mode numbers are 1-based.
 
 /// (name, unit) of the rigid-body outputs, stability-axis perturbations, SI, in wire order.
 pub const RIGID_BODY: [(&str, &str); 8] = [
@@ -17,6 +19,16 @@ pub const RIGID_BODY: [(&str, &str); 8] = [
     ("p", "rad/s"),
     ("r", "rad/s"),
     ("phi", "rad"),
+];
+
+/// (name, unit, meaning) of the totals, last in wire order: the true airspeed V0 + u, the
+/// angle of attack α0 + w/V0 and the pitch attitude θ0 + θ, with V0, α0, θ0 the trim of the
+/// plant's flight condition now (which a schedule moves). The `delta_<surface>` outputs are
+/// totals already.
+pub const TOTALS: [(&str, &str, &str); 3] = [
+    ("total_V_m_s", "m/s", "true airspeed, trim + perturbation"),
+    ("total_alpha_rad", "rad", "angle of attack, trim + perturbation"),
+    ("total_theta_rad", "rad", "pitch attitude, trim + perturbation"),
 ];
 
 /// Name of modal coordinate `mode` (1-based): `eta_<mode>`.

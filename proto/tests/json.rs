@@ -29,6 +29,7 @@ fn info() -> Info {
         n_states: 12,
         fit: None,
         unstable_modes: vec![],
+        flight: None,
     }
 }
 
@@ -70,6 +71,7 @@ fn status() -> Status {
         },
         unstable_modes: vec![],
         transport: None,
+        flight: None,
     }
 }
 

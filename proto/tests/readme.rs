@@ -179,7 +179,10 @@ fn strip_ticks(s: &str) -> String {
 }
 
 fn is_ident(s: &str) -> bool {
-    !s.is_empty() && s.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+    // JSON names are snake_case; a unit-carrying name may start with a symbol's capital (`V_m_s`).
+    !s.is_empty()
+        && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && s.contains(|c: char| c.is_ascii_lowercase())
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -306,11 +309,39 @@ fn full_status() -> Status {
         timing: Timing::default(),
         unstable_modes: vec!["spiral".into()],
         transport: Some(aeroplant_proto::TransportStats::default()),
+        flight: Some(full_flight()),
+    }
+}
+
+fn full_flight() -> aeroplant_proto::FlightStatus {
+    aeroplant_proto::FlightStatus {
+        v_m_s: 55.0,
+        altitude_m: Some(1000.0),
+        rho_kg_m3: 1.11,
+        mach: 0.16,
+        q_pa: 1680.0,
+        alpha0_rad: 0.03,
+        theta0_rad: 0.03,
+        trim_deflections_rad: vec![0.01],
+        model_v_m_s: 54.5,
+        model_rho_kg_m3: 1.11,
+        mach_tables: "aero (Mach 0.15)".into(),
+        least_damped_elastic: Some(aeroplant_proto::LeastDampedRoot {
+            mode: "elastic:E01".into(),
+            re: -0.5,
+            im: 20.0,
+            damping_ratio: 0.025,
+            frequency_hz: 3.18,
+        }),
+        model_updates: 3,
+        moving: true,
+        held: Some("at V = 70 m/s: unstable".into()),
+        last_update_s: 0.02,
     }
 }
 
 fn bare_status() -> Status {
-    Status { unstable_modes: vec![], transport: None, ..full_status() }
+    Status { unstable_modes: vec![], transport: None, flight: None, ..full_status() }
 }
 
 fn full_info() -> Info {
@@ -347,12 +378,14 @@ fn full_info() -> Info {
             im_rad_s: 0.0,
             time_to_double_s: 22.4,
         }],
+        flight: Some(full_flight()),
     }
 }
 
 fn bare_info() -> Info {
     let mut i = full_info();
     i.fit = None;
+    i.flight = None;
     i.unstable_modes.clear();
     i.outputs[0].label = None;
     i
@@ -368,6 +401,14 @@ fn every_control() -> Vec<Control> {
         Control::SetInitialCondition { values: vec![("theta".into(), 0.01)] },
         Control::Step { steps: 10 },
         Control::Gust { axis: "vertical".into(), gradient_m: 10.0, amplitude_m_s: 2.0, t0_s: Some(1.5) },
+        Control::SetFlightCondition {
+            v_m_s: 55.0,
+            altitude_m: Some(1000.0),
+            rho_kg_m3: None,
+            rate_v_m_s2: Some(1.0),
+            rate_altitude_m_s: Some(5.0),
+            rate_rho_rel_s: None,
+        },
     ];
     for c in &all {
         match c {
@@ -376,7 +417,8 @@ fn every_control() -> Vec<Control> {
             | Control::Resume
             | Control::SetInitialCondition { .. }
             | Control::Step { .. }
-            | Control::Gust { .. } => {}
+            | Control::Gust { .. }
+            | Control::SetFlightCondition { .. } => {}
         }
     }
     all

@@ -669,11 +669,24 @@ pub fn state_space_sweep(
     let mut names: Vec<String> = Vec::new();
     let mut refs: Vec<DVector<Complex<f64>>> = Vec::new();
     let mut pts: Vec<PointData> = Vec::with_capacity(points.len());
+    // Each point is flown trimmed (the trim of `crate::unified::trim` at its q), so a sweep
+    // point is the model `assemble --at` gives there.
+    let trim_law = crate::unified::trim::TrimLaw::new(case);
     for (i, fp) in points.iter().enumerate() {
         let mut fc = case.flight.clone();
         fc.v = fp.v;
         fc.rho = fp.rho;
-        let res = aeroelastic::finish(case, prep, &fc)?;
+        let trim = trim_law.at(fc.q());
+        fc.alpha0_rad = trim.alpha0_rad;
+        fc.theta0_rad = trim.theta0_rad;
+        let d = case.derivatives.clone().map(|mut d| {
+            if let Some(cl) = trim.cl0 {
+                d.cl0 = cl;
+            }
+            d.cd0 = trim.cd0;
+            d
+        });
+        let res = aeroelastic::finish_with(case, prep, &fc, d.as_ref())?;
         let asm = &res.assembled;
         let a = &asm.model.a;
         let scale = max_abs(a);

@@ -172,6 +172,30 @@ fn sample_status(info: &Info) -> Status {
         timing: Timing::default(),
         unstable_modes: vec!["spiral".into()],
         transport: Some(aeroplant_proto::TransportStats::default()),
+        flight: Some(aeroplant_proto::FlightStatus {
+            v_m_s: 50.0,
+            altitude_m: Some(0.0),
+            rho_kg_m3: 1.225,
+            mach: 0.15,
+            q_pa: 1531.25,
+            alpha0_rad: 0.03,
+            theta0_rad: 0.03,
+            trim_deflections_rad: vec![0.0],
+            model_v_m_s: 50.0,
+            model_rho_kg_m3: 1.225,
+            mach_tables: "aero (Mach 0.15)".into(),
+            least_damped_elastic: Some(aeroplant_proto::LeastDampedRoot {
+                mode: "elastic:E01".into(),
+                re: -1.0,
+                im: 21.0,
+                damping_ratio: 0.05,
+                frequency_hz: 3.2,
+            }),
+            model_updates: 0,
+            moving: false,
+            held: Some(String::new()),
+            last_update_s: 0.0,
+        }),
     }
 }
 

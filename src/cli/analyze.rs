@@ -53,8 +53,27 @@ pub fn analyze_json(case_dir: &Path, args: &ModelArgs) -> Result<Value> {
     if let Some(d) = &case.derivatives {
         out["absent_optional_derivatives"] = json!(d.absent_optional);
     }
+    // The condition assembled at (the case's, or --at's with its trim): the closed form is
+    // evaluated there too.
+    let (flight, derivatives) = match &built.at {
+        Some(a) => {
+            out["flight_condition"] = json!({
+                "V_m_s": a.condition.v_m_s,
+                "rho_kg_m3": a.condition.rho_kg_m3,
+                "altitude_m": a.condition.altitude_m,
+                "mach": a.condition.mach,
+                "q_pa": a.condition.q_pa,
+                "trim": a.trim,
+                "trim_method": built.family.trim.method,
+                "mach_tables": a.mach_tables,
+                "warnings": a.warnings,
+            });
+            (a.flight.clone(), built.family.derivatives_at(&a.trim))
+        }
+        None => (case.flight.clone(), case.derivatives.clone()),
+    };
     let fd = scenario == Scenario::FlightDynamics;
-    if let (true, Some(mut rec), Some(d), Some(m)) = (fd, recover::recover(asm), &case.derivatives, &case.mass) {
+    if let (true, Some(mut rec), Some(d), Some(m)) = (fd, recover::recover(asm), &derivatives, &case.mass) {
         // The classical equations have the surfaces as inputs: keep the surface channels of
         // [v, v̇, v̈] (the gust channels, when the model has them, follow the surfaces in each).
         let (nc, nch) = (case.surfaces.len(), asm.model.n_channels());
@@ -62,8 +81,8 @@ pub fn analyze_json(case_dir: &Path, args: &ModelArgs) -> Result<Value> {
         rec.b_long = rec.b_long.select_columns(&sel);
         rec.b_lat = rec.b_lat.select_columns(&sel);
         let model_inputs: Vec<&crate::statespace::Signal> = sel.iter().map(|&i| &asm.model.inputs[i]).collect();
-        let long = closed_form::longitudinal(d, &case.flight, &case.reference, m);
-        let lat = closed_form::lateral(d, &case.flight, &case.reference, m);
+        let long = closed_form::longitudinal(d, &flight, &case.reference, m);
+        let lat = closed_form::lateral(d, &flight, &case.reference, m);
         // Control-surface inertia (MHC) adds δ̈ columns that a derivatives model cannot have;
         // the identity is then checked on the δ and δ̇ columns only.
         let nc = case.surfaces.len();
@@ -132,6 +151,26 @@ pub fn analyze_text(v: &Value) -> Result<String> {
         v["n_states"],
         v["n_lag_states"]
     )?;
+    if let Some(f) = v.get("flight_condition") {
+        let num = |k: &str| f[k].as_f64().unwrap_or(f64::NAN);
+        writeln!(
+            s,
+            "at V = {} m/s, rho = {:.6} kg/m3{}, Mach {:.4}, q = {:.2} Pa; trim alpha0 = {:.4} deg, theta0 = {:.4} deg, deflections {} rad ({}); tables {}",
+            num("V_m_s"),
+            num("rho_kg_m3"),
+            f["altitude_m"].as_f64().map(|h| format!(" (ISA {h} m)")).unwrap_or_default(),
+            num("mach"),
+            num("q_pa"),
+            f["trim"]["alpha0_rad"].as_f64().unwrap_or(f64::NAN).to_degrees(),
+            f["trim"]["theta0_rad"].as_f64().unwrap_or(f64::NAN).to_degrees(),
+            f["trim"]["delta_rad"],
+            f["trim_method"].as_str().unwrap_or("?"),
+            f["mach_tables"].as_str().unwrap_or("?"),
+        )?;
+        for w in f["warnings"].as_array().into_iter().flatten() {
+            writeln!(s, "warning: {}", w.as_str().unwrap_or("?"))?;
+        }
+    }
     if let Some(f) = v.get("fit") {
         writeln!(
             s,

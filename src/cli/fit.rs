@@ -18,6 +18,11 @@ pub fn fit_case(case_dir: &Path, args: &ModelArgs) -> Result<(Prepared, GateRepo
     let l = model_args::load(case_dir)?;
     let Some(mats) = &l.matrices else { bail!("case '{}' has no aero tables to fit", l.case.name) };
     let spec = args.spec()?;
+    if spec.at.is_some() {
+        anyhow::bail!(
+            "--at: the fit does not depend on the flight condition (it approximates Q(ik)); use it with analyze, assemble or flutter"
+        );
+    }
     let (prep, gate) = crate::spec::fit_gated(&l, mats, &spec, spec.scenario_for(&l.case), spec.elastic.clone())?;
 
     let rows: Vec<String> = prep.mode_idx.iter().map(|&i| l.case.modes[i].name.clone()).collect();

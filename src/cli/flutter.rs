@@ -112,7 +112,16 @@ pub fn run_sweep(args: &FlutterArgs) -> Result<(FlutterResult, Value)> {
             case.name
         )
     })?;
-    let rho = args.density.unwrap_or(case.flight.rho);
+    // `--at` gives the reference point: the sweep's density (and the Mach of the tables).
+    let at = match &args.model.at {
+        None => None,
+        Some(a) => Some(crate::envelope::PointSpec::parse(a).map_err(|e| anyhow!("--at: {e}"))?.resolve(&case.flight)?),
+    };
+    let rho = match (at, args.density) {
+        (Some(_), Some(_)) => bail!("--at and --density: give the sweep's density once"),
+        (Some(c), None) => c.rho_kg_m3,
+        (None, d) => d.unwrap_or(case.flight.rho),
+    };
     let kind = if args.fixed_mach {
         SweepKind::FixedMach { v: args.true_speed.unwrap_or(case.flight.v), rho_ref: rho }
     } else {
@@ -143,12 +152,37 @@ pub fn run_sweep(args: &FlutterArgs) -> Result<(FlutterResult, Value)> {
         "mach": mats.aero[mach_set].mach,
         "semichord_b": case.reference.b_semichord,
         "sweep_kind": kind,
+        "at": at,
     });
     let res = if method == "pk" {
         let idx = aeroelastic::select_modes(case, scenario, &args.model.elastic()?)?;
         setup["modes"] = json!(idx.iter().map(|&i| case.modes[i].name.clone()).collect::<Vec<_>>());
         setup["pk"] = json!({"table": "tabulated", "interpolation": "piecewise linear in k (Re and Im)", "tol": 1e-6, "max_iter": 50});
-        let model = PkModel::from_case(case, mats, &idx, mach_set)?;
+        // At `--at`'s Mach between two tables: p-k on the table interpolated in Mach.
+        let model = match at.filter(|_| mats.aero.len() > 1) {
+            Some(c) => {
+                let mut sorted: Vec<&aeroelastic::MachTable> = mats.aero.iter().collect();
+                sorted.sort_by(|a, b| a.mach.total_cmp(&b.mach));
+                let (lo, hi) = (sorted[0], sorted[sorted.len() - 1]);
+                if c.mach < lo.mach - 1e-9 || c.mach > hi.mach + 1e-9 {
+                    bail!(
+                        "--at: Mach {} is outside the tabulated Mach range {} to {} (no extrapolation)",
+                        c.mach,
+                        lo.mach,
+                        hi.mach
+                    );
+                }
+                let i = sorted.windows(2).position(|w| c.mach <= w[1].mach).unwrap_or(0);
+                let (a, b) = (sorted[i], sorted[i + 1]);
+                let table = crate::rfa::mach::interpolate_tables(&a.table, a.mach, &b.table, b.mach, c.mach)
+                    .map_err(|e| anyhow!("--at: {e}"))?;
+                setup["pk"]["table"] = json!(format!("{} and {} interpolated to Mach {}", a.label, b.label, c.mach));
+                let mut m = mats.clone();
+                m.aero[mach_set].table = table;
+                PkModel::from_case(case, &m, &idx, mach_set)?
+            }
+            None => PkModel::from_case(case, mats, &idx, mach_set)?,
+        };
         flutter::pk_sweep(&model, kind, &points, &PkOptions { track, ..PkOptions::default() }, &mut tick)?
     } else {
         // The gate compares velocity sweeps: for a fixed-Mach (density) sweep it runs at the
@@ -158,8 +192,18 @@ pub fn run_sweep(args: &FlutterArgs) -> Result<(FlutterResult, Value)> {
         } else {
             (points.iter().map(|p| p.v).collect::<Vec<f64>>(), points[0].rho)
         };
-        let (prep, g) =
+        let (mut prep, g) =
             crate::spec::prepare_gated(&loaded, mats, &spec, scenario, spec.elastic.clone(), &gate_speeds, gate_rho)?;
+        // At `--at`'s Mach: the family's aerodynamics there (interpolated between two tables).
+        if let Some(c) = at {
+            let family = crate::spec::family_of(&loaded, mats, &spec, &prep)?;
+            let (aero, tables, warn) = family.aero_at(c.mach).map_err(|e| anyhow!("--at: {e}"))?;
+            prep.aero_fit = aero;
+            setup["mach_tables"] = json!(tables);
+            if let Some(w) = warn {
+                setup["mach_warning"] = json!(w);
+            }
+        }
         let gate = Some(g);
         setup["fit"] = json!({
             "method": prep.report.method,

@@ -82,6 +82,11 @@ pub struct ModelArgs {
     /// Refuse the model when the fit gate's figures are above their thresholds.
     #[arg(long)]
     pub strict: bool,
+    /// Assemble at this flight condition instead of the case's own, on the case's fit:
+    /// V=<m/s>[,altitude=<m> (ISA ρ and Mach)|,rho=<kg/m3>]; the trim is recomputed from the
+    /// derivatives (flutter: the sweep's density and Mach tables; fit: refused).
+    #[arg(long, value_name = "V=..[,altitude=..|,rho=..]")]
+    pub at: Option<String>,
 }
 
 impl ModelArgs {
@@ -108,6 +113,7 @@ impl ModelArgs {
             no_a2: self.no_a2,
             mach_set: self.mach_set.clone(),
             strict: self.strict,
+            at: self.at.clone(),
         }
     }
 

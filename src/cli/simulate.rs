@@ -11,7 +11,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use crate::artifact::ModelArtifact;
 use crate::plot::{panels_png, Series};
 use crate::runtime::record::{write_rows, RecordLayout};
-use crate::runtime::simulate::{simulate_through, Doublet, DoubletInputs, InputTable, Inputs};
+use crate::runtime::simulate::{Doublet, DoubletInputs, InputTable, Inputs};
 
 /// Parse `SURFACE,AMPLITUDE,START,WIDTH` (rad, s, s).
 pub fn parse_doublet(s: &str) -> Result<Doublet> {
@@ -48,6 +48,8 @@ pub struct SimOptions<'a> {
     pub gusts: &'a [String],
     /// `--turbulence dryden:...` (replaces the config's `[turbulence]`).
     pub turbulence: Option<&'a str>,
+    /// `--schedule FILE.csv` (replaces the config's `[schedule]`).
+    pub schedule: Option<&'a Path>,
 }
 
 /// The disturbances of a simulation: the config's, with the command line's gusts added and its
@@ -113,9 +115,40 @@ pub fn run_simulate(
     if !(duration_s.is_finite() && duration_s > 0.0) {
         bail!("--duration: must be a positive number of seconds, got {duration_s}");
     }
-    let (_art, cfg, mut plant) = build_plant(model, opts)?;
+    // A schedule is checked, and the artifact asked for its model family, before any work.
+    let schedule = match opts.schedule {
+        Some(p) => {
+            let s = crate::envelope::Schedule::from_csv(p).map_err(|e| anyhow!("--schedule: {e}"))?;
+            if ModelArtifact::read(model)?.family.is_none() {
+                bail!(
+                    "--schedule: the model artifact {} has no model family (assemble it again with this version)",
+                    model.display()
+                );
+            }
+            Some(s)
+        }
+        None => None,
+    };
+    let (art, mut cfg, mut plant) = build_plant(model, opts)?;
     let n_steps = (duration_s * cfg.rate_hz).round() as u64;
     let mut gust = gust_input(&cfg, &plant, opts)?;
+    if schedule.is_some() {
+        cfg.schedule = schedule;
+    }
+    // A schedule (flag or config) flies the model's family; lockstep-like, on this thread.
+    let mut envelope = match &cfg.schedule {
+        None => None,
+        Some(s) => {
+            if art.family.is_none() {
+                bail!(
+                    "--schedule: the model artifact {} has no model family (assemble it again with this version)",
+                    model.display()
+                );
+            }
+            crate::runtime::envelope::for_family(art.family.as_ref(), &art.model, &plant, Some(s), false)
+                .map_err(|e| anyhow!("{}: {e}", model.display()))?
+        }
+    };
     let table;
     let dins;
     let inputs = match (input, doublets.is_empty()) {
@@ -128,12 +161,22 @@ pub fn run_simulate(
         (None, false) => {
             let ds: Vec<Doublet> = doublets.iter().map(|s| parse_doublet(s)).collect::<Result<_>>()?;
             dins = DoubletInputs::new(&plant, &ds)?;
-            let f = move |k: u64, out: &mut [f64]| dins.command(k, out);
-            return finish(&mut plant, Inputs::Fn(&f), n_steps, &cfg.plant_id, output, gust.as_mut());
+            // `out` starts as the plant's trim now (it moves with a schedule): doublets about it.
+            let f = move |k: u64, out: &mut [f64]| dins.add(k, out);
+            return finish(
+                &mut plant,
+                Inputs::Fn(&f),
+                n_steps,
+                &cfg.plant_id,
+                output,
+                gust.as_mut(),
+                envelope.as_mut(),
+            );
         }
+        (None, true) if envelope.is_some() => Inputs::Rows(&[]),
         (None, true) => bail!("one of --input CSV or --doublet SURFACE,AMPLITUDE,START,WIDTH is required"),
     };
-    finish(&mut plant, inputs, n_steps, &cfg.plant_id, output, gust.as_mut())
+    finish(&mut plant, inputs, n_steps, &cfg.plant_id, output, gust.as_mut(), envelope.as_mut())
 }
 
 fn finish(
@@ -143,9 +186,13 @@ fn finish(
     plant_id: &str,
     output: &Path,
     gust: Option<&mut crate::plant::GustInput>,
+    envelope: Option<&mut crate::runtime::envelope::EnvelopeRt>,
 ) -> Result<String> {
     let layout = RecordLayout::from_plant(plant, plant_id);
-    let sim = simulate_through(plant, inputs, n, gust)?;
+    let updates0 = envelope.as_ref().map(|e| e.status().model_updates);
+    let flying = envelope.is_some();
+    let mut envelope = envelope;
+    let sim = crate::runtime::simulate::simulate_flying(plant, inputs, n, gust, envelope.as_deref_mut())?;
     let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("");
     let (csv, mcap) = match ext {
         "csv" => (Some(output), None),
@@ -159,6 +206,18 @@ fn finish(
     }
     if let Some(k) = sim.diverged_at {
         msg.push_str(&format!(", DIVERGED at step {k}"));
+    }
+    if let (true, Some(e)) = (flying, envelope.as_ref()) {
+        let st = e.status();
+        msg.push_str(&format!(
+            ", {} model updates, ending at V = {} m/s, rho = {:.5} kg/m3",
+            st.model_updates - updates0.unwrap_or(0),
+            st.v_m_s,
+            st.rho_kg_m3
+        ));
+        if !st.held.is_empty() {
+            msg.push_str(&format!(", held: {}", st.held.as_str()));
+        }
     }
     msg.push_str(")\n");
     Ok(msg)

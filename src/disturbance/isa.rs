@@ -1,9 +1,11 @@
-//! ISA density ratio σ = ρ/ρ₀ (ICAO Standard Atmosphere, ISO 2533) for the troposphere and the
-//! lower stratosphere, 0 to 20 000 m geopotential altitude; used to convert the equivalent-airspeed
-//! design gusts of CS-25.341(a) into true airspeed.
+//! The ICAO Standard Atmosphere (ISO 2533) for the troposphere and the lower stratosphere, 0 to
+//! 20 000 m geopotential altitude: density ratio σ = ρ/ρ₀ (the CS-25.341(a) design gusts are
+//! equivalent airspeeds), density, temperature and speed of sound (a flight condition given by
+//! altitude: ρ and Mach = V/a).
 //!
 //! Troposphere (h ≤ 11 000 m): T = T₀ − L h, σ = (T/T₀)^(g₀/(R L) − 1).
 //! Lower stratosphere (11 000 m < h ≤ 20 000 m): T = 216.65 K, σ = σ₁₁ exp(−g₀ (h − 11 000)/(R T)).
+//! Speed of sound a = √(γ R T), γ = 1.4.
 
 use super::{within, DisturbanceError};
 
@@ -19,6 +21,45 @@ const R_J_KG_K: f64 = 287.05287;
 const TROPOPAUSE_M: f64 = 11_000.0;
 /// Top of the lower stratosphere (the upper limit of this model), m.
 pub const ISA_MAX_ALTITUDE_M: f64 = 20_000.0;
+
+/// Sea-level density ρ₀, kg/m³.
+pub const ISA_RHO0_KG_M3: f64 = 1.225;
+/// Ratio of specific heats of air.
+const GAMMA_AIR: f64 = 1.4;
+
+/// ISA temperature at geopotential altitude `altitude_m` (0 to 20 000 m), K.
+pub fn isa_temperature_k(altitude_m: f64) -> Result<f64, DisturbanceError> {
+    within("isa", "altitude_m", "within 0 to 20000 m", altitude_m, 0.0, ISA_MAX_ALTITUDE_M)?;
+    Ok(T0_K - LAPSE_K_M * altitude_m.min(TROPOPAUSE_M))
+}
+
+/// ISA speed of sound √(γ R T) at `altitude_m`, m/s.
+pub fn isa_speed_of_sound_m_s(altitude_m: f64) -> Result<f64, DisturbanceError> {
+    Ok((GAMMA_AIR * R_J_KG_K * isa_temperature_k(altitude_m)?).sqrt())
+}
+
+/// ISA density ρ₀ σ at `altitude_m`, kg/m³.
+pub fn isa_density_kg_m3(altitude_m: f64) -> Result<f64, DisturbanceError> {
+    Ok(ISA_RHO0_KG_M3 * isa_density_ratio(altitude_m)?)
+}
+
+/// The ISA altitude of density `rho_kg_m3` (bisection to 1e-9 m; None outside 0 to 20 000 m).
+pub fn isa_altitude_for_density_m(rho_kg_m3: f64) -> Option<f64> {
+    let f = |h: f64| isa_density_kg_m3(h).unwrap_or(f64::NAN);
+    if !(rho_kg_m3 <= f(0.0) && rho_kg_m3 >= f(ISA_MAX_ALTITUDE_M)) {
+        return None;
+    }
+    let (mut lo, mut hi) = (0.0, ISA_MAX_ALTITUDE_M);
+    while hi - lo > 1e-9 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid) > rho_kg_m3 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
 
 /// ISA density ratio σ = ρ/ρ₀ at geopotential altitude `altitude_m` (0 to 20 000 m).
 pub fn isa_density_ratio(altitude_m: f64) -> Result<f64, DisturbanceError> {
@@ -45,6 +86,23 @@ mod tests {
             let got = isa_density_ratio(h).unwrap();
             assert!((got - sigma).abs() < 1e-5, "h = {h}: {got} vs {sigma}");
         }
+    }
+
+    /// ISO 2533 table values: T = 268.65 K and a = 328.58 m/s at 3000 m, 216.65 K and
+    /// 295.07 m/s from 11 000 m; a₀ = 340.29 m/s; ρ = 0.90912 kg/m³ at 3000 m; the table gives 5
+    /// digits.
+    #[test]
+    fn temperature_and_speed_of_sound_match_the_isa_table() {
+        assert_eq!(isa_temperature_k(0.0).unwrap(), 288.15);
+        assert!((isa_speed_of_sound_m_s(0.0).unwrap() - 340.294).abs() < 1e-3);
+        assert!((isa_temperature_k(3000.0).unwrap() - 268.65).abs() < 1e-9);
+        assert!((isa_speed_of_sound_m_s(3000.0).unwrap() - 328.58).abs() < 1e-2);
+        for h in [11_000.0, 15_000.0, 20_000.0] {
+            assert!((isa_temperature_k(h).unwrap() - 216.65).abs() < 1e-9);
+            assert!((isa_speed_of_sound_m_s(h).unwrap() - 295.07).abs() < 1e-2);
+        }
+        assert!((isa_density_kg_m3(3000.0).unwrap() - 0.90912).abs() < 1e-4);
+        assert!(isa_speed_of_sound_m_s(-5.0).is_err());
     }
 
     #[test]

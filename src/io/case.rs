@@ -475,9 +475,16 @@ fn validate_case(
             return Err(ck.err(sec, key, format!("must lie in (-90, 90) degrees, got {val}")));
         }
     }
-    ck.optional(sec, "altitude_m", f.altitude_m)?;
-    let flight =
-        FlightCondition { v, rho, mach, g, alpha0_rad: alpha0_deg.to_radians(), theta0_rad: theta0_deg.to_radians() };
+    let altitude_m = ck.optional(sec, "altitude_m", f.altitude_m)?;
+    let flight = FlightCondition {
+        v,
+        rho,
+        mach,
+        g,
+        alpha0_rad: alpha0_deg.to_radians(),
+        theta0_rad: theta0_deg.to_radians(),
+        altitude_m,
+    };
     if let Some(q) = ck.optional(sec, "q_inf", f.q_inf)? {
         let q_calc = flight.q();
         if (q - q_calc).abs() > 1e-6 * q_calc {

@@ -100,6 +100,20 @@ pub struct CombinedSystem {
     pub n_actuator_states: usize,
     /// Row of the first `delta_<surface>` output (= number of the model's core outputs).
     pub delta_output_offset: usize,
+    /// The three [`aeroplant_proto::outputs::TOTALS`], when the model has the stability-axis
+    /// outputs.
+    pub total_rows: Option<TotalRows>,
+}
+
+/// Where the totals are and what they add up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TotalRows {
+    /// Row of `total_V_m_s` (then `total_alpha_rad`, `total_theta_rad`).
+    pub first_row: usize,
+    /// Rows of u, w, θ.
+    pub sources: [usize; 3],
+    /// V, α0, θ0 of the condition now.
+    pub trim: [f64; 3],
 }
 
 impl CombinedSystem {
@@ -259,6 +273,29 @@ pub fn combine(model: &ContinuousModel, actuators: &[ActuatorSpec]) -> Result<Co
     outputs.extend(model.outputs[n_core..n_core + nso].iter().cloned());
     outputs.extend(model.gusts.iter().map(|g| Signal::labelled(g.clone(), "rad", "gust angle")));
 
+    // Totals (trim + perturbation) of V, α, θ when the model has the stability-axis outputs:
+    // V + u, α0 + w/V, θ0 + θ, evaluated after the output map from the u, w, θ outputs and the
+    // trim of the condition now (zero rows of C and D).
+    let row_of = |name: &str| outputs.iter().position(|o| o.name == name);
+    let (mut c, mut d) = (c, d);
+    let mut total_rows = None;
+    if let (Some(iu), Some(iw), Some(it)) = (row_of("u"), row_of("w"), row_of("theta")) {
+        let r0 = c.nrows();
+        let mut c2 = DMatrix::<f64>::zeros(r0 + 3, n);
+        let mut d2 = DMatrix::<f64>::zeros(r0 + 3, nu);
+        c2.view_mut((0, 0), (r0, n)).copy_from(&c);
+        d2.view_mut((0, 0), (r0, nu)).copy_from(&d);
+        for (name, unit, meaning) in aeroplant_proto::outputs::TOTALS {
+            outputs.push(Signal::labelled(name, unit, meaning));
+        }
+        total_rows = Some(TotalRows {
+            first_row: r0,
+            sources: [iu, iw, it],
+            trim: [model.trim.v_m_s, model.trim.alpha0_rad, model.trim.theta0_rad],
+        });
+        c = c2;
+        d = d2;
+    }
     Ok(CombinedSystem {
         a,
         b,
@@ -273,6 +310,7 @@ pub fn combine(model: &ContinuousModel, actuators: &[ActuatorSpec]) -> Result<Co
         actuator_offsets: offsets,
         n_actuator_states: na,
         delta_output_offset: n_core,
+        total_rows,
     })
 }
 
@@ -475,13 +513,15 @@ struct OutputMap {
     yd: Vec<f64>,
     /// Rows of the `delta_<surface>` outputs and the trim added to each.
     offsets: Vec<(usize, f64)>,
+    totals: Option<TotalRows>,
 }
 
 impl OutputMap {
-    fn new(h: &[f64], ny: usize, nz: usize, delta_offset: usize, trim: &[f64]) -> Self {
+    fn new(h: &[f64], ny: usize, nz: usize, delta_offset: usize, trim: &[f64], totals: Option<TotalRows>) -> Self {
         let mut sel = Vec::new();
         let mut dense_rows = Vec::new();
-        for i in 0..ny {
+        let computed = totals.map_or(ny, |t| t.first_row);
+        for i in 0..computed {
             let nz_cols: Vec<usize> = (0..nz).filter(|&j| h[j * ny + i] != 0.0).collect();
             if nz_cols.len() == 1 && h[nz_cols[0] * ny + i] == 1.0 {
                 sel.push((i, nz_cols[0]));
@@ -496,8 +536,8 @@ impl OutputMap {
                 hd[j * nd + k] = h[j * ny + i];
             }
         }
-        let offsets = trim.iter().enumerate().map(|(s, &t)| (delta_offset + s, t)).collect();
-        Self { sel, dense_rows, hd, yd: vec![0.0; nd], offsets }
+        let offsets: Vec<(usize, f64)> = trim.iter().enumerate().map(|(s, &t)| (delta_offset + s, t)).collect();
+        Self { sel, dense_rows, hd, yd: vec![0.0; nd], offsets, totals }
     }
 
     /// y = [C | D] z (+ trim on the delta rows). Allocation-free.
@@ -512,6 +552,13 @@ impl OutputMap {
         }
         for &(r, t) in &self.offsets {
             y[r] += t;
+        }
+        if let Some(t) = &self.totals {
+            let [iu, iw, it] = t.sources;
+            let [v, a0, t0] = t.trim;
+            y[t.first_row] = v + y[iu];
+            y[t.first_row + 1] = a0 + y[iw] / v;
+            y[t.first_row + 2] = t0 + y[it];
         }
     }
 }
@@ -586,7 +633,7 @@ impl DiscretePlant {
         let h = to_colmajor_block(&sys.c, &sys.d);
         let trim: Vec<f64> = sys.actuators.iter().map(|a| a.trim).collect();
         let clamps = sys.actuators.iter().zip(&sys.actuator_offsets).map(|(a, &o)| ActuatorClamp::new(o, a)).collect();
-        let out_map = OutputMap::new(&h, ny, n + m, sys.delta_output_offset, &trim);
+        let out_map = OutputMap::new(&h, ny, n + m, sys.delta_output_offset, &trim, sys.total_rows);
         let mut p = Self {
             out_map,
             phi,
@@ -689,6 +736,75 @@ impl DiscretePlant {
         self.diverged = true;
         y.copy_from_slice(&self.y);
         StepOutcome::Diverged
+    }
+
+    /// x_i ← Σ_j m[r][c] x_j over the model states `idx` (combined-state indices): a change of
+    /// coordinates of part of the state (e.g. the rigid-body coordinates at a new trim), then
+    /// the outputs. Allocation-free.
+    pub fn transform_states(&mut self, idx: &[usize; 12], m: &[[f64; 12]; 12]) {
+        let mut x = [0.0; 12];
+        for (k, &i) in idx.iter().enumerate() {
+            x[k] = self.z[i];
+        }
+        for (r, &i) in idx.iter().enumerate() {
+            self.z[i] = (0..12).map(|c| m[r][c] * x[c]).sum();
+        }
+        if !self.diverged {
+            self.recompute_outputs();
+        }
+    }
+
+    /// Sets the trim part (V0, α0, θ0) of the total outputs, e.g. to the flight condition a
+    /// schedule has reached between two model updates; no effect without totals. Takes effect
+    /// with the next step's outputs. Allocation-free.
+    pub fn set_total_trim(&mut self, v0_m_s: f64, alpha0_rad: f64, theta0_rad: f64) {
+        if let Some(t) = &mut self.out_map.totals {
+            t.trim = [v0_m_s, alpha0_rad, theta0_rad];
+        }
+    }
+
+    /// Takes over the model of `next` (the same model at another flight condition: same
+    /// states, inputs and outputs) at a step boundary and returns the old one in `next`
+    /// (so its memory is freed elsewhere). The state is kept, with one change of coordinates:
+    /// each actuator's position perturbation is re-expressed about the new trim deflection
+    /// (x_δ ← x_δ + trim_old − trim_new), so the absolute surface positions do not move; the
+    /// rates, modes and lag states carry over as they are. Then the outputs are evaluated with
+    /// the new output map. Refused (nothing changed) when the two plants are not the same
+    /// model. Allocation-free.
+    pub fn adopt(&mut self, next: &mut DiscretePlant) -> Result<(), PlantError> {
+        if next.n != self.n
+            || next.m != self.m
+            || next.y.len() != self.y.len()
+            || next.sys.actuator_offsets != self.sys.actuator_offsets
+            || next.sys.state_names != self.sys.state_names
+        {
+            return Err(PlantError::Model(
+                "the new flight condition's model has other states, inputs or outputs".into(),
+            ));
+        }
+        for (c, &o) in self.sys.actuator_offsets.iter().enumerate() {
+            let shift = self.trim[c] - next.trim[c];
+            self.z[o] += shift;
+            // the held command (absolute) is unchanged too
+            self.z[self.n + c] += shift;
+        }
+        std::mem::swap(&mut self.sys, &mut next.sys);
+        std::mem::swap(&mut self.phi, &mut next.phi);
+        std::mem::swap(&mut self.gamma, &mut next.gamma);
+        std::mem::swap(&mut self.eigs, &mut next.eigs);
+        std::mem::swap(&mut self.radius, &mut next.radius);
+        std::mem::swap(&mut self.unstable, &mut next.unstable);
+        std::mem::swap(&mut self.g, &mut next.g);
+        std::mem::swap(&mut self.h, &mut next.h);
+        std::mem::swap(&mut self.out_map, &mut next.out_map);
+        std::mem::swap(&mut self.trim, &mut next.trim);
+        std::mem::swap(&mut self.clamps, &mut next.clamps);
+        std::mem::swap(&mut self.opts, &mut next.opts);
+        self.max_norm_sq = self.opts.max_state_norm * self.opts.max_state_norm;
+        if !self.diverged {
+            self.recompute_outputs();
+        }
+        Ok(())
     }
 
     /// Back to trim: zero perturbation state, command held at trim, divergence cleared, step

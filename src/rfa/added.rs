@@ -16,6 +16,9 @@
 //! states, whatever the fit (Roger's D spans each root's lag matrices, minimum-state's D its
 //! states). Rows are normalised by max_k |Q_ij| (floored like [`super::FitOptions::zero_floor`]),
 //! the per-k weights are the main fit's. Without lags (quasi-steady) only A1 is fitted.
+//!
+//! The same fit, with A2 as a further unknown per row, gives the RFA of another Mach table with
+//! the lag states of the primary fit held ([`super::mach::fit_at_held_lags`]).
 
 use nalgebra::{Complex, DMatrix};
 
@@ -37,6 +40,33 @@ pub struct AddedColumns {
 /// Fits the columns of `table` (same rows and k as the table of `rfa`) with `rfa`'s D and R
 /// fixed; `weights` are per tabulated k (None: 1 for every k > 0).
 pub fn fit_added_columns(rfa: &Rfa, table: &GafTable, weights: Option<&[f64]>) -> Result<AddedColumns, RfaError> {
+    let held = fit_columns_held(rfa, table, weights, false)?;
+    Ok(AddedColumns { a0: held.a0, a1: held.a1, e: held.e, max_k_error: held.max_k_error, k_error: held.k_error })
+}
+
+/// Coefficients of columns fitted with D and R held (n_rows × n_cols for A0/A1/A2, n_a × n_cols
+/// for E) and their fit error, as in [`AddedColumns`].
+pub(super) struct HeldColumns {
+    pub a0: DMatrix<f64>,
+    pub a1: DMatrix<f64>,
+    /// Zero unless A2 was fitted.
+    pub a2: DMatrix<f64>,
+    pub e: DMatrix<f64>,
+    pub max_k_error: f64,
+    pub k_error: Vec<f64>,
+}
+
+/// The column fit shared by [`fit_added_columns`] (`fit_a2 = false`) and the Mach tables' fit
+/// with held lags (`super::mach`): every column of `table` gets A0 = Q(0), A1, E(:, j) and, if
+/// `fit_a2`, A2 (unknowns per column: A1 of each row, then A2 of each row, then the lag
+/// coefficients), by one row-normalised, per-k weighted linear least-squares problem with
+/// `rfa`'s D and R fixed.
+pub(super) fn fit_columns_held(
+    rfa: &Rfa,
+    table: &GafTable,
+    weights: Option<&[f64]>,
+    fit_a2: bool,
+) -> Result<HeldColumns, RfaError> {
     table.validate()?;
     let (m, nadd) = (table.n_rows(), table.n_cols());
     if rfa.a0.nrows() != m {
@@ -92,6 +122,7 @@ pub fn fit_added_columns(rfa: &Rfa, table: &GafTable, weights: Option<&[f64]>) -
     }
     let n_lagdir: usize = bases.iter().map(|b| b.u.ncols()).sum();
     let mut a1 = DMatrix::zeros(m, nadd);
+    let mut a2 = DMatrix::zeros(m, nadd);
     let mut e = DMatrix::zeros(na, nadd);
     let qmax = table.q.iter().flat_map(|q| q.iter()).fold(0.0f64, |a, z| a.max(z.norm()));
     for j in 0..nadd {
@@ -106,8 +137,10 @@ pub fn fit_added_columns(rfa: &Rfa, table: &GafTable, weights: Option<&[f64]>) -
             .map(|i| 1.0 / table.q.iter().fold(0.0f64, |a, q| a.max(q[(i, j)].norm())).max(1e-6 * cmax))
             .collect();
         let rows: Vec<usize> = (0..m).collect();
-        // Unknowns: A1 of each used row, then the lag coefficients c_γ.
-        let nu = rows.len() + n_lagdir;
+        // Unknowns: A1 of each used row, then A2 of each used row (if fitted), then the lag
+        // coefficients c_γ.
+        let n_a2 = if fit_a2 { rows.len() } else { 0 };
+        let nu = rows.len() + n_a2 + n_lagdir;
         let neq = 2 * pos.len() * rows.len();
         let mut design = DMatrix::zeros(neq, nu);
         let mut rhs = DMatrix::zeros(neq, 1);
@@ -120,7 +153,10 @@ pub fn fit_added_columns(rfa: &Rfa, table: &GafTable, weights: Option<&[f64]>) -
                 rhs[(r, 0)] = s * (z.re - a0[(i, j)]);
                 rhs[(r + 1, 0)] = s * z.im;
                 design[(r + 1, ri)] = s * k;
-                let mut col = rows.len();
+                if fit_a2 {
+                    design[(r, rows.len() + ri)] = -s * k * k;
+                }
+                let mut col = rows.len() + n_a2;
                 for b in &bases {
                     let den = k * k + b.gamma * b.gamma;
                     for c in 0..b.u.ncols() {
@@ -135,8 +171,11 @@ pub fn fit_added_columns(rfa: &Rfa, table: &GafTable, weights: Option<&[f64]>) -
         let x = lstsq(&design, &rhs);
         for (ri, &i) in rows.iter().enumerate() {
             a1[(i, j)] = x[(ri, 0)];
+            if fit_a2 {
+                a2[(i, j)] = x[(rows.len() + ri, 0)];
+            }
         }
-        let mut col = rows.len();
+        let mut col = rows.len() + n_a2;
         for b in &bases {
             let cvec = DMatrix::from_fn(b.u.ncols(), 1, |c, _| x[(col + c, 0)]);
             let eg = &b.back * cvec;
@@ -146,7 +185,7 @@ pub fn fit_added_columns(rfa: &Rfa, table: &GafTable, weights: Option<&[f64]>) -
             col += b.u.ncols();
         }
     }
-    // Fit error per k over the added columns.
+    // Fit error per k over the fitted columns.
     let mut k_error = vec![f64::NAN; nk];
     let mut max_k_error = 0.0f64;
     for &ik in &pos {
@@ -157,6 +196,9 @@ pub fn fit_added_columns(rfa: &Rfa, table: &GafTable, weights: Option<&[f64]>) -
         for j in 0..nadd {
             for i in 0..m {
                 let mut f = Complex::new(a0[(i, j)], k * a1[(i, j)]);
+                if fit_a2 {
+                    f.re -= k * k * a2[(i, j)];
+                }
                 for a in 0..na {
                     f += p / (p + gamma[a]) * rfa.d[(i, a)] * e[(a, j)];
                 }
@@ -169,7 +211,7 @@ pub fn fit_added_columns(rfa: &Rfa, table: &GafTable, weights: Option<&[f64]>) -
         k_error[ik] = err;
         max_k_error = max_k_error.max(err);
     }
-    Ok(AddedColumns { a0, a1, e, max_k_error, k_error })
+    Ok(HeldColumns { a0, a1, a2, e, max_k_error, k_error })
 }
 
 impl Rfa {

@@ -70,6 +70,7 @@
 mod added;
 mod lagopt;
 mod lsq;
+pub mod mach;
 mod minstate;
 pub mod policy;
 mod report;

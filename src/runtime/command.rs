@@ -191,6 +191,19 @@ impl CommandProcessor {
         self.active = false;
     }
 
+    /// The trim deflections moved (a flight condition that moves, see
+    /// [`crate::envelope::driver`]): until the first command, and while the watchdog holds
+    /// `return-to-trim`, the held command follows them. Allocation-free.
+    pub fn follow_trim(&mut self, trim: &[f64]) {
+        if trim.len() != self.trim.len() || self.trim == trim {
+            return;
+        }
+        self.trim.copy_from_slice(trim);
+        if self.last_seq == 0 || (self.active && self.watchdog.policy == WatchdogPolicy::ReturnToTrim) {
+            self.held.copy_from_slice(trim);
+        }
+    }
+
     /// Restarts the watchdog timer (e.g. on resume from pause).
     pub fn touch(&mut self, now_ns: u64) {
         self.last_valid_ns = now_ns;

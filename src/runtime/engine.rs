@@ -175,6 +175,8 @@ pub struct Runtime<C: Clock> {
     /// every step). The counts in the status are always current; [`Runtime::status`] is fresh.
     timing_cache: (u64, super::stats::TimingSummary),
     warnings: Vec<String>,
+    /// The moving flight condition, when the model has a family.
+    envelope: Option<super::envelope::EnvelopeRt>,
 }
 
 impl<C: Clock> Runtime<C> {
@@ -235,7 +237,26 @@ impl<C: Clock> Runtime<C> {
             ticks_since_status: 0,
             timing_cache: (0, super::stats::TimingSummary::default()),
             warnings: Vec::new(),
+            envelope: None,
         })
+    }
+
+    /// Lets the flight condition move (a schedule, `set_flight_condition`); `driver` was made
+    /// for this plant. Free-running builds its models on a worker thread.
+    pub fn set_envelope(&mut self, driver: crate::envelope::EnvelopeDriver) -> std::io::Result<()> {
+        let threaded = self.s.mode == Mode::FreeRunning;
+        self.envelope = Some(super::envelope::EnvelopeRt::new(driver, threaded)?);
+        Ok(())
+    }
+
+    /// As [`set_envelope`](Self::set_envelope) with the runtime part made already (threaded
+    /// exactly when the mode is free-running).
+    pub fn set_envelope_rt(&mut self, e: super::envelope::EnvelopeRt) {
+        self.envelope = Some(e);
+    }
+
+    pub fn envelope(&self) -> Option<&super::envelope::EnvelopeRt> {
+        self.envelope.as_ref()
     }
 
     /// Flies the plant through `g` (turbulence and scheduled gusts) from t = 0: the plant's gust
@@ -353,6 +374,7 @@ impl<C: Clock> Runtime<C> {
             states_published: self.states_published,
             record_rows_dropped: self.recorder.as_ref().map_or(0, |r| r.dropped()),
             timing: self.stats.summary_counts(),
+            flight: self.envelope.as_ref().map(|e| e.status()),
         }
     }
 
@@ -393,6 +415,20 @@ impl<C: Clock> Runtime<C> {
 
     /// One plant step with the held command; records the row.
     fn do_step(&mut self) -> StepOutcome {
+        if let Some(env) = &mut self.envelope {
+            let dt = self.plant.dt_s();
+            let clock = &self.clock;
+            env.before_step(self.step_index as f64 * dt, dt, &mut self.plant, &|| clock.now_ns());
+            self.cmd.follow_trim(self.plant.trim_command());
+            if !env.driver.new_warnings.is_empty() {
+                for w in env.take_warnings() {
+                    if self.s.mode != Mode::FreeRunning {
+                        eprintln!("aeroplant runtime: warning: {w}");
+                    }
+                    self.warnings.push(w);
+                }
+            }
+        }
         let outcome = crate::plant::step_through(
             &mut self.plant,
             self.gust.as_mut(),
@@ -509,6 +545,20 @@ impl<C: Clock> Runtime<C> {
                     },
                 }
             }
+            ControlOp::SetFlightCondition {
+                v_m_s,
+                altitude_m,
+                rho_kg_m3,
+                rate_v_m_s2,
+                rate_altitude_m_s,
+                rate_rho_rel_s,
+            } => self.set_flight_condition(
+                req.id,
+                v_m_s,
+                altitude_m,
+                rho_kg_m3,
+                [rate_v_m_s2, rate_altitude_m_s, rate_rho_rel_s],
+            ),
             ControlOp::Resume => {
                 self.paused = false;
                 // Steps asked for while paused do not outlive the pause (free-running).
@@ -552,6 +602,64 @@ impl<C: Clock> Runtime<C> {
             self.controls_refused += 1;
         }
         (reply, changed)
+    }
+
+    fn set_flight_condition(
+        &mut self,
+        id: u64,
+        v_m_s: f64,
+        altitude_m: Option<f64>,
+        rho_kg_m3: Option<f64>,
+        rates: [Option<f64>; 3],
+    ) -> (ControlReply, bool) {
+        use crate::envelope::{Air, Move, PointSpec};
+        let step = self.step_index;
+        let deterministic = self.s.mode != Mode::FreeRunning;
+        let Some(env) = &mut self.envelope else {
+            return (
+                Self::refuse(
+                    id,
+                    step,
+                    format_args!(
+                        "set_flight_condition: the model artifact has no model family (assemble it again with this version)"
+                    ),
+                ),
+                false,
+            );
+        };
+        let air = match (altitude_m, rho_kg_m3) {
+            (Some(_), Some(_)) => {
+                return (
+                    Self::refuse(
+                        id,
+                        step,
+                        format_args!("set_flight_condition: give altitude_m or rho_kg_m3, not both"),
+                    ),
+                    false,
+                )
+            }
+            (Some(h), None) => Air::AltitudeM(h),
+            (None, Some(r)) => Air::RhoKgM3(r),
+            (None, None) => Air::Case,
+        };
+        let target = PointSpec { v_m_s, air };
+        let mv = Move { target, rate_v_m_s2: rates[0], rate_altitude_m_s: rates[1], rate_rho_rel_s: rates[2] };
+        // Lockstep and batch check the policy at the target before moving (the build is not
+        // on a real-time thread there).
+        if deterministic {
+            match target.resolve(&env.driver.builder.family.case.flight) {
+                Err(e) => return (Self::refuse(id, step, format_args!("set_flight_condition: {e}")), false),
+                Ok(c) => {
+                    if let Err(e) = env.driver.builder.build(&c, env.driver.model_condition()) {
+                        return (Self::refuse(id, step, format_args!("set_flight_condition: {e}")), false);
+                    }
+                }
+            }
+        }
+        match env.driver.set_move(mv) {
+            Ok(()) => (ControlReply { id, accepted: true, reason: FixedStr::new(), step_index: step }, false),
+            Err(e) => (Self::refuse(id, step, format_args!("set_flight_condition: {e}")), false),
+        }
     }
 
     fn process_controls(&mut self, io: &mut Io<'_>, now: u64) -> bool {

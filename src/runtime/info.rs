@@ -54,5 +54,6 @@ pub fn protocol_info(plant: &DiscretePlant, plant_id: &str, mode: Mode, model_ha
                 time_to_double_s: m.time_to_double_s,
             })
             .collect(),
+        flight: None,
     }
 }

@@ -213,6 +213,18 @@ pub enum ControlOp {
         amplitude_m_s: f64,
         t0_s: Option<f64>,
     },
+    /// Move the flight condition to V (and altitude or ρ; neither: the case's density) at the
+    /// given rates (None: the defaults); see [`crate::envelope::driver`]. Refused when the
+    /// model has no family, the target is bad, its Mach is outside the tables, or (lockstep,
+    /// batch) the stability policy refuses the model there.
+    SetFlightCondition {
+        v_m_s: f64,
+        altitude_m: Option<f64>,
+        rho_kg_m3: Option<f64>,
+        rate_v_m_s2: Option<f64>,
+        rate_altitude_m_s: Option<f64>,
+        rate_rho_rel_s: Option<f64>,
+    },
 }
 
 /// A control request with a caller-chosen id echoed in the reply.
@@ -285,6 +297,8 @@ pub struct RuntimeStatus {
     pub states_published: u64,
     pub record_rows_dropped: u64,
     pub timing: TimingSummary,
+    /// The flight condition, when the plant can move through its envelope.
+    pub flight: Option<super::envelope::FlightStatusRt>,
 }
 
 /// In-process loopback transport over wait-free SPSC rings (rtrb): for tests and for wiring a

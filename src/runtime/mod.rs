@@ -14,6 +14,8 @@
 //! * [`io`]: the traits the transports implement ([`CommandSource`], [`StateSink`],
 //!   [`ControlSource`]), fixed-capacity messages, and an in-process [`io::loopback`].
 //! * [`engine`]: [`Runtime`] and its modes (free-running, lockstep, batch).
+//! * [`envelope`](mod@envelope): a flight condition that moves while the plant runs (model
+//!   updates inline in lockstep/batch, on a worker thread in free-running).
 //! * [`info`](mod@info): the protocol `Info` of a plant (transports, recordings, live view).
 //! * [`record`]: SPSC ring → writer thread → CSV + MCAP.
 //! * [`simulate`](mod@simulate): offline runs with the same step code, doublet and CSV inputs.
@@ -22,6 +24,7 @@ pub mod clock;
 pub mod command;
 pub mod counters;
 pub mod engine;
+pub mod envelope;
 pub mod fixed;
 pub mod info;
 pub mod io;

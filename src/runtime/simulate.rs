@@ -60,7 +60,20 @@ pub fn simulate_through(
     plant: &mut DiscretePlant,
     inputs: Inputs<'_>,
     n_steps: u64,
+    gust: Option<&mut GustInput>,
+) -> Result<SimOutput, SimError> {
+    simulate_flying(plant, inputs, n_steps, gust, None)
+}
+
+/// [`simulate_through`] with a moving flight condition: before each step the envelope moves
+/// the condition and updates the model exactly as the runtime's lockstep and batch modes do
+/// (the same [`super::envelope::EnvelopeRt::before_step`]), so a schedule gives the same rows.
+pub fn simulate_flying(
+    plant: &mut DiscretePlant,
+    inputs: Inputs<'_>,
+    n_steps: u64,
     mut gust: Option<&mut GustInput>,
+    mut envelope: Option<&mut super::envelope::EnvelopeRt>,
 ) -> Result<SimOutput, SimError> {
     if let Some(g) = gust.as_deref() {
         plant.set_gust_angles(g.initial_angles());
@@ -70,14 +83,23 @@ pub fn simulate_through(
     let limits: Vec<_> = plant.actuators().iter().map(|a| a.limits).collect();
     let watchdog = WatchdogSettings { timeout_ns: u64::MAX, ..Default::default() };
     let mut proc = CommandProcessor::new(plant.trim_command(), &limits, watchdog, 0);
-    let trim = plant.trim_command().to_vec();
-    let mut u = trim.clone();
+    let mut u = plant.trim_command().to_vec();
     let mut y = vec![0.0; plant.n_outputs()];
     let mut out = SimOutput { rows: Vec::with_capacity(n_steps as usize), diverged_at: None, saturated_steps: 0 };
     for k in 0..n_steps {
+        // A moving flight condition first: the trim the inputs are relative to is the one now.
+        if let Some(e) = envelope.as_deref_mut() {
+            let dt_s = plant.dt_s();
+            e.before_step(k as f64 * dt_s, dt_s, plant, &|| 0);
+            for w in e.take_warnings() {
+                eprintln!("aeroplant simulate: warning: {w}");
+            }
+            proc.follow_trim(plant.trim_command());
+        }
+        let trim = plant.trim_command();
         match &inputs {
             Inputs::Fn(f) => {
-                u.copy_from_slice(&trim);
+                u.copy_from_slice(trim);
                 f(k, &mut u);
             }
             Inputs::Rows(rows) => {
@@ -89,6 +111,8 @@ pub fn simulate_through(
                         });
                     }
                     u.copy_from_slice(r);
+                } else {
+                    u.copy_from_slice(trim);
                 }
             }
             Inputs::Table(t) => t.command(k, plant.dt_s(), &mut u),
@@ -160,9 +184,15 @@ impl DoubletInputs {
         Ok(Self { items, trim: plant.trim_command().to_vec(), dt_s: plant.dt_s() })
     }
 
-    /// Fills the command for step k.
+    /// Fills the command for step k: the plant's trim when this was made, plus the doublets.
     pub fn command(&self, k: u64, out: &mut [f64]) {
         out.copy_from_slice(&self.trim);
+        self.add(k, out);
+    }
+
+    /// Adds the doublets at step k to `out` (which holds the trim the doublets are about, e.g.
+    /// the trim of a flight condition that moves).
+    pub fn add(&self, k: u64, out: &mut [f64]) {
         let t = k as f64 * self.dt_s;
         for (i, d) in &self.items {
             out[*i] += d.value_at(t);

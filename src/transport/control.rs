@@ -205,6 +205,24 @@ impl ControlBroker {
                     ControlOp::StartGust { axis, gradient_m: *gradient_m, amplitude_m_s: *amplitude_m_s, t0_s: *t0_s };
                 self.submit(&mut g, &[op], "gust")
             }
+            Control::SetFlightCondition {
+                v_m_s,
+                altitude_m,
+                rho_kg_m3,
+                rate_v_m_s2,
+                rate_altitude_m_s,
+                rate_rho_rel_s,
+            } => {
+                let op = ControlOp::SetFlightCondition {
+                    v_m_s: *v_m_s,
+                    altitude_m: *altitude_m,
+                    rho_kg_m3: *rho_kg_m3,
+                    rate_v_m_s2: *rate_v_m_s2,
+                    rate_altitude_m_s: *rate_altitude_m_s,
+                    rate_rho_rel_s: *rate_rho_rel_s,
+                };
+                self.submit(&mut g, &[op], "set_flight_condition")
+            }
         }
     }
 

@@ -149,6 +149,13 @@ pub struct Wire {
 
 impl Wire {
     /// Sets the Info's fit summary (and re-encodes the Info reply).
+    /// The flight condition at start (a plant that can move through its envelope).
+    pub fn set_flight(&mut self, flight: Option<aeroplant_proto::FlightStatus>) -> Result<(), TransportError> {
+        self.info.flight = flight;
+        self.info_json = encode_json(&self.info).map_err(|e| TransportError::Setup(e.to_string()))?;
+        Ok(())
+    }
+
     pub fn set_fit(&mut self, fit: Option<aeroplant_proto::FitSummary>) -> Result<(), TransportError> {
         self.info.fit = fit;
         self.info_json = encode_json(&self.info).map_err(|e| TransportError::Setup(e.to_string()))?;
@@ -321,6 +328,7 @@ impl Wire {
                 epoch: rs.epoch,
                 boot_id: self.boot_id,
             }),
+            flight: rs.flight.as_ref().map(crate::runtime::envelope::flight_status),
         })
     }
 

@@ -481,7 +481,7 @@ pub fn prepare(case: &Case, mats: &CaseMatrices, opts: &AssemblyOptions) -> Resu
     let (st, mut table) = reduce(&mats.structure, &mt.table, &idx, n_all, ng);
     let n = idx.len();
     let mut dm = None;
-    let rigid = rigid_aero_for(case, &idx, &case.flight, &mats.gusts);
+    let rigid = rigid_aero_for(case, case.derivatives.as_ref(), &idx, &case.flight, &mats.gusts);
     if let (Some(r), true) = (&rigid, opts.double_matching) {
         dm = Some(double_match(&mut table, r, n));
     }
@@ -577,6 +577,67 @@ pub fn prepare(case: &Case, mats: &CaseMatrices, opts: &AssemblyOptions) -> Resu
     })
 }
 
+/// The fitted aerodynamics of another Mach table of the case on the lag states of `prep`'s fit
+/// (see [`crate::rfa::mach`]): the table reduced to the same modes and double-matched the same
+/// way, its structural and control columns fitted with D and R held (A2 when the primary fit
+/// has it), its gust columns added as in [`prepare`]. The per-k weights of the primary fit are
+/// used when the tables share their k list, unit weights otherwise. Returns the matrices and
+/// the held-lag fit error.
+pub fn fit_other_mach(
+    case: &Case,
+    mats: &CaseMatrices,
+    prep: &Prepared,
+    set: usize,
+) -> Result<(AeroMatrices, f64), PipelineError> {
+    let mt = mats.aero.get(set).ok_or_else(|| PipelineError::Case {
+        case: case.name.clone(),
+        message: format!("Mach set {set} does not exist ({} sets)", mats.aero.len()),
+    })?;
+    let idx = &prep.mode_idx;
+    let n = idx.len();
+    let ng = mats.gusts.len();
+    let (_, mut table) = reduce(&mats.structure, &mt.table, idx, case.modes.len(), ng);
+    if prep.double_matching_max_correction.is_some() {
+        if let Some(r) = rigid_aero_for(case, case.derivatives.as_ref(), idx, &case.flight, &mats.gusts) {
+            double_match(&mut table, &r, n);
+        }
+    }
+    let w = table.n_cols() - ng;
+    let cols = |t: &GafTable, from: usize, count: usize| GafTable {
+        k: t.k.clone(),
+        q: t.q.iter().map(|q| q.columns(from, count).into_owned()).collect(),
+    };
+    let main_table = cols(&table, 0, w);
+    let weights: Option<Vec<f64>> = prep
+        .physics
+        .as_ref()
+        .map(|p| p.weights.clone())
+        .filter(|wts| table.k == prep.table.k && wts.len() == table.k.len());
+    let fit_err = |err| PipelineError::Fit {
+        file: mats.aero_file.clone(),
+        what: format!("{} on the lag states of {}", mt.label, mats.aero[0].label),
+        err,
+    };
+    let r = &prep.rfa;
+    let primary_main = Rfa {
+        a0: r.a0.columns(0, w).into_owned(),
+        a1: r.a1.columns(0, w).into_owned(),
+        a2: r.a2.columns(0, w).into_owned(),
+        d: r.d.clone(),
+        r: r.r.clone(),
+        e: r.e.columns(0, w).into_owned(),
+        method: r.method.clone(),
+    };
+    let fit_a2 = primary_main.a2.iter().any(|&x| x != 0.0);
+    let (mut fitted, held) =
+        rfa::mach::fit_at_held_lags(&primary_main, &main_table, weights.as_deref(), fit_a2).map_err(fit_err)?;
+    if ng > 0 {
+        let added = rfa::fit_added_columns(&fitted, &cols(&table, w, ng), weights.as_deref()).map_err(fit_err)?;
+        fitted = fitted.with_added_columns(&added);
+    }
+    Ok((split_rfa(&fitted, n, &mats.gusts), held.max_k_error))
+}
+
 /// Highest frequency of the retained dynamics for the fit range, rad/s: the largest |λ| of
 /// the in-vacuo modes (eig M⁻¹K) and of the quasi-steady aeroelastic system at V_min
 /// ([M s² + (C − q (b/V) A1) s + K − q A0] ξ = 0 with A0 = Q(0), A1 = the table's slope
@@ -611,15 +672,17 @@ pub fn omega_max(st: &Structure, table: &GafTable, b: f64, rho: f64, v_min: f64,
 }
 
 /// Derivative-based rigid partitions at a flight condition, when the case has derivatives and
-/// the selection starts with the six unit rigid modes.
+/// the selection starts with the six unit rigid modes. `d` are the derivatives at that
+/// condition's trim (the case's own at its own condition, see [`crate::unified::trim`]).
 fn rigid_aero_for(
     case: &Case,
+    d: Option<&crate::model::Derivatives>,
     idx: &[usize],
     fc: &crate::model::FlightCondition,
     gusts: &[crate::model::GustAxis],
 ) -> Option<derivatives::RigidAero> {
     let unit_rigid = case.has_unit_rigid_modes() && idx.len() >= 6 && idx[..6] == [0, 1, 2, 3, 4, 5];
-    match (&case.derivatives, &case.mass, unit_rigid) {
+    match (d, &case.mass, unit_rigid) {
         (Some(d), Some(m), true) => {
             Some(derivatives::rigid_aero(d, fc, &case.reference, m).with_gusts(d, fc, &case.reference, gusts))
         }
@@ -627,22 +690,69 @@ fn rigid_aero_for(
     }
 }
 
-/// Substitute the derivatives at flight condition `fc` (V, ρ, trim) and assemble.
+/// The speed-independent ingredients [`finish_parts`] assembles from.
+#[derive(Debug, Clone, Copy)]
+pub struct Parts<'a> {
+    pub scenario: Scenario,
+    pub mode_idx: &'a [usize],
+    pub structure: &'a Structure,
+    /// The fitted aerodynamics before derivative substitution.
+    pub aero_fit: &'a AeroMatrices,
+    pub enforce_invariance: bool,
+}
+
+/// Substitute the derivatives `d` (at the trim of `fc`) into `parts.aero_fit` and assemble at
+/// `fc`: the one assembly every flight condition goes through (the case's own, a sweep point,
+/// `--at`, a plant moving through its envelope). Returns the model, the aerodynamics it used and
+/// the invariance correction.
+pub fn finish_parts(
+    case: &Case,
+    parts: Parts<'_>,
+    fc: &crate::model::FlightCondition,
+    d: Option<&crate::model::Derivatives>,
+) -> Result<(super::Assembled, AeroMatrices, Option<f64>), PipelineError> {
+    let mut aero = parts.aero_fit.clone();
+    let mut invariance = None;
+    if let Some(r) = rigid_aero_for(case, d, parts.mode_idx, fc, &parts.aero_fit.gusts) {
+        aero.substitute_rigid(&r);
+        if parts.enforce_invariance {
+            invariance =
+                Some(aero.enforce_rigid_invariance(fc.theta0_rad, fc.gamma0_rad(), case.reference.b_semichord));
+        }
+    }
+    let assembled = super::build_at(case, fc, parts.scenario, parts.mode_idx, parts.structure, &aero)?;
+    Ok((assembled, aero, invariance))
+}
+
+impl Prepared {
+    pub fn parts(&self) -> Parts<'_> {
+        Parts {
+            scenario: self.scenario,
+            mode_idx: &self.mode_idx,
+            structure: &self.structure,
+            aero_fit: &self.aero_fit,
+            enforce_invariance: self.enforce_invariance,
+        }
+    }
+}
+
+/// Substitute the case's derivatives at flight condition `fc` (V, ρ, trim) and assemble.
 pub fn finish(
     case: &Case,
     prep: &Prepared,
     fc: &crate::model::FlightCondition,
 ) -> Result<AssemblyResult, PipelineError> {
-    let mut aero = prep.aero_fit.clone();
-    let mut invariance = None;
-    if let Some(r) = rigid_aero_for(case, &prep.mode_idx, fc, &prep.aero_fit.gusts) {
-        aero.substitute_rigid(&r);
-        if prep.enforce_invariance {
-            invariance =
-                Some(aero.enforce_rigid_invariance(fc.theta0_rad, fc.gamma0_rad(), case.reference.b_semichord));
-        }
-    }
-    let assembled = super::build_at(case, fc, prep.scenario, &prep.mode_idx, &prep.structure, &aero)?;
+    finish_with(case, prep, fc, case.derivatives.as_ref())
+}
+
+/// [`finish`] with the derivatives at `fc`'s trim.
+pub fn finish_with(
+    case: &Case,
+    prep: &Prepared,
+    fc: &crate::model::FlightCondition,
+    d: Option<&crate::model::Derivatives>,
+) -> Result<AssemblyResult, PipelineError> {
+    let (assembled, aero, invariance) = finish_parts(case, prep.parts(), fc, d)?;
     Ok(AssemblyResult {
         assembled,
         mode_idx: prep.mode_idx.clone(),

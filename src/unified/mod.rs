@@ -22,6 +22,7 @@
 
 pub mod aeroelastic;
 pub mod derivatives;
+pub mod trim;
 
 use nalgebra::{DMatrix, DVector};
 use thiserror::Error;
@@ -31,7 +32,8 @@ use crate::model::{Case, ModeKind};
 use crate::statespace::{ContinuousModel, Signal, Trim};
 
 /// The scenarios of the paper's Table 1.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Scenario {
     /// Rigid modes only, quasi-steady aerodynamics (E = R = D = 0).
     FlightDynamics,
@@ -67,13 +69,17 @@ impl Scenario {
 }
 
 /// Generalized structural matrices over the selected modes.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Structure {
+    #[serde(with = "crate::statespace::rows")]
     pub m: DMatrix<f64>,
+    #[serde(with = "crate::statespace::rows")]
     pub c: DMatrix<f64>,
+    #[serde(with = "crate::statespace::rows")]
     pub k: DMatrix<f64>,
     /// Inertial coupling to the input channels (n × n_ch): the control surfaces, then zero
     /// columns for the gust axes (a gust moves no mass).
+    #[serde(with = "crate::statespace::rows")]
     pub m_c: DMatrix<f64>,
     /// Sensor points: motion per modal coordinate over the same modes.
     pub sensors: Vec<SensorShape>,
@@ -81,10 +87,11 @@ pub struct Structure {
 
 /// A sensor point's motion per modal coordinate: rows ux, uy, uz (m) and rx, ry, rz (rad), body
 /// axes, one column per mode (rigid columns: the exact rigid motion of the point about the c.g.).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SensorShape {
     pub name: String,
     /// 6 × n.
+    #[serde(with = "crate::statespace::rows")]
     pub phs: DMatrix<f64>,
 }
 
@@ -92,23 +99,33 @@ pub struct SensorShape {
 /// control surfaces (δ), then the gust axes ([`gusts`](Self::gusts), gust angle g), which enter
 /// exactly as controls do (value, rate and acceleration columns; A2 of a gust column is 0, so its
 /// acceleration column is zero).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AeroMatrices {
     /// The gust axes of the last `gusts.len()` channel columns.
     pub gusts: Vec<crate::model::GustAxis>,
+    #[serde(with = "crate::statespace::rows")]
     pub a0: DMatrix<f64>,
+    #[serde(with = "crate::statespace::rows")]
     pub a1: DMatrix<f64>,
+    #[serde(with = "crate::statespace::rows")]
     pub a2: DMatrix<f64>,
+    #[serde(with = "crate::statespace::rows")]
     pub a0c: DMatrix<f64>,
+    #[serde(with = "crate::statespace::rows")]
     pub a1c: DMatrix<f64>,
+    #[serde(with = "crate::statespace::rows")]
     pub a2c: DMatrix<f64>,
     /// n × n_a
+    #[serde(with = "crate::statespace::rows")]
     pub d: DMatrix<f64>,
     /// n_a lag roots (nondimensional, negative)
+    #[serde(with = "crate::statespace::vector")]
     pub r: DVector<f64>,
     /// n_a × n
+    #[serde(with = "crate::statespace::rows")]
     pub e_s: DMatrix<f64>,
     /// n_a × n_c
+    #[serde(with = "crate::statespace::rows")]
     pub e_c: DMatrix<f64>,
 }
 

@@ -30,6 +30,7 @@ const MIN_PER_KIND: &[(&str, usize)] = &[
     ("artifact", 2),
     ("unstable-model", 1),
     ("gust-sensor", 4),
+    ("envelope", 10),
 ];
 const MIN_ERROR_CASES: usize = 40;
 

@@ -57,6 +57,7 @@ fn random_case(seed: u64) -> Case {
         g: 9.80665,
         alpha0_rad: alpha0,
         theta0_rad: alpha0 + gamma0,
+        altitude_m: None,
     };
     let c_ref = rng.gen_range(0.3..8.0);
     let reference = Reference {

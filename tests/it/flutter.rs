@@ -25,7 +25,15 @@ fn case(names: &[&str], b: f64) -> Case {
     Case {
         dir: PathBuf::from("."),
         name: "test".into(),
-        flight: FlightCondition { v: 50.0, rho: RHO, mach: 0.1, g: 9.80665, alpha0_rad: 0.0, theta0_rad: 0.0 },
+        flight: FlightCondition {
+            v: 50.0,
+            rho: RHO,
+            mach: 0.1,
+            g: 9.80665,
+            alpha0_rad: 0.0,
+            theta0_rad: 0.0,
+            altitude_m: None,
+        },
         reference: Reference { s: None, c_ref: 2.0 * b, b_semichord: b, b_span: None },
         mass: None,
         derivatives: None,

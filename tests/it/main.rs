@@ -17,6 +17,8 @@ mod daemon_python;
 mod defaults;
 mod dlm;
 mod docs;
+mod envelope;
+mod envelope_runtime;
 mod export_npz;
 mod exposure;
 mod fit_default;

@@ -91,9 +91,19 @@ fn discrete_matches_continuous_integration_at_small_dt() {
     assert!(err < 1e-9, "discrete vs RK4: relative error {err:e}");
     // Outputs: y = C x + D u.
     let yc = &sys.c * &x + &sys.d * DVector::from_column_slice(&[0.01 * 3f64.sin(), -0.005]);
-    for i in 0..y.len() {
+    let totals = sys.total_rows.expect("a model with the rigid-body outputs has totals");
+    for i in 0..totals.first_row {
         assert!((y[i] - yc[i]).abs() <= 1e-9 * yc.amax().max(1e-12), "output {i}");
     }
+    // The totals: trim plus perturbation, V + u, α0 + w/V, θ0 + θ.
+    let [iu, iw, it] = totals.sources;
+    let [v, a0, t0] = totals.trim;
+    let r0 = totals.first_row;
+    assert_eq!(y.len(), r0 + 3);
+    assert_eq!(y[r0], v + y[iu]);
+    assert_eq!(y[r0 + 1], a0 + y[iw] / v);
+    assert_eq!(y[r0 + 2], t0 + y[it]);
+    assert_eq!((v, a0, t0), (syn.model.trim.v_m_s, syn.model.trim.alpha0_rad, syn.model.trim.theta0_rad));
 }
 
 #[test]
@@ -378,7 +388,8 @@ fn combined_system_layout_and_validation() {
     assert_eq!(sys.state_names[3], "act:rudder:delta");
     let names: Vec<&str> = sys.outputs.iter().map(|s| s.name.as_str()).collect();
     assert_eq!(&names[..8], &["u", "w", "q", "theta", "beta", "p", "r", "phi"]);
-    assert_eq!(&names[names.len() - 2..], &["delta_elevator", "delta_rudder"]);
+    assert_eq!(&names[names.len() - 5..names.len() - 3], &["delta_elevator", "delta_rudder"]);
+    assert_eq!(&names[names.len() - 3..], &["total_V_m_s", "total_alpha_rad", "total_theta_rad"]);
     // Second-order feedthrough: model B's δ̈ column times ωn² lands in the combined B.
     let nm = syn.model.n_states();
     for i in 0..nm {

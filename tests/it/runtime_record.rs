@@ -59,7 +59,12 @@ fn recorder_writes_csv_and_a_valid_mcap() {
         ),
         "{header}"
     );
-    assert!(header.ends_with("delta_elevator [rad],delta_aileron [rad]"), "{header}");
+    assert!(
+        header.ends_with(
+            "delta_elevator [rad],delta_aileron [rad],total_V_m_s [m/s],total_alpha_rad [rad],total_theta_rad [rad]"
+        ),
+        "{header}"
+    );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len() as u64, pushed);
     // Values round-trip bit for bit.

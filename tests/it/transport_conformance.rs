@@ -52,15 +52,15 @@ fn info_roundtrip<T: Transport>(c: &mut PlantClient<T>, d: &Daemon) {
     assert_eq!(surfaces, ["aileron_L", "aileron_R", "ruddervator_L", "ruddervator_R"]);
     assert!(i.surfaces.iter().all(|s| s.unit == "rad" && s.min_rad < 0.0 && s.max_rad > 0.0));
     // 8 rigid-body outputs, 6 modal coordinates and rates, 4 actual deflections, 9 outputs of
-    // each of the 4 sensors, 2 gust angles.
-    assert_eq!(i.outputs.len(), 8 + 2 * 6 + 4 + 4 * 9 + 2);
+    // each of the 4 sensors, 2 gust angles, 3 totals.
+    assert_eq!(i.outputs.len(), 8 + 2 * 6 + 4 + 4 * 9 + 2 + 3);
     let names: Vec<&str> = i.outputs.iter().map(|o| o.name.as_str()).collect();
     assert_eq!(&names[..8], &["u", "w", "q", "theta", "beta", "p", "r", "phi"]);
     assert_eq!(names[8], "eta_1");
     assert_eq!(names[14], "eta_dot_1");
     assert_eq!(names[20], "delta_aileron_L");
     assert_eq!(names[24], "imu_fx");
-    assert_eq!(&names[60..], &["w_gust", "v_gust"]);
+    assert_eq!(&names[60..], &["w_gust", "v_gust", "total_V_m_s", "total_alpha_rad", "total_theta_rad"]);
     assert_eq!(i.outputs[3].unit, "rad");
     assert_eq!(i.outputs[8].unit, "1");
     // A second query gives the same Info.

@@ -44,7 +44,8 @@ fn main() {
         .and_then(|i| args.get(i + 1))
         .and_then(|s| s.parse().ok())
         .unwrap_or(200_000);
-    let opts = SimOptions { config: None, rate_hz: None, allow_unstable: false, gusts: &[], turbulence: None };
+    let opts =
+        SimOptions { config: None, rate_hz: None, allow_unstable: false, gusts: &[], turbulence: None, schedule: None };
     let (art, _cfg, mut plant) = build_plant(&model, &opts).unwrap_or_else(|e| {
         eprintln!("error: {e:#}");
         std::process::exit(2)
