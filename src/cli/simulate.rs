@@ -59,17 +59,15 @@ fn gust_input(
     plant: &crate::plant::DiscretePlant,
     opts: &SimOptions<'_>,
 ) -> Result<Option<crate::plant::GustInput>> {
-    use crate::disturbance::{parse_gust_spec, parse_turbulence_spec, Disturbances, Turbulence};
+    use crate::disturbance::{parse_gust_spec, parse_turbulence, Disturbances};
     if opts.turbulence.is_none() && opts.gusts.is_empty() {
         return Ok(cfg.gust_input(plant)?);
     }
     let (v, dt) = (plant.combined().airspeed_m_s, plant.dt_s());
     let turbulence = match opts.turbulence {
-        Some(spec) => Some(Turbulence::new(parse_turbulence_spec(spec, v)?, dt)?),
+        Some(spec) => Some(parse_turbulence(spec, v, dt)?),
         None => match &cfg.disturbance.turbulence {
-            Some(t) => {
-                Some(Turbulence::new(t.to_spec(v).map_err(|e| anyhow!("{}: [turbulence]: {e}", cfg.source))?, dt)?)
-            }
+            Some(t) => Some(t.build(v, dt).map_err(|e| anyhow!("{}: [turbulence]: {e}", cfg.source))?),
             None => None,
         },
     };

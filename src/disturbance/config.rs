@@ -145,6 +145,21 @@ impl TurbulenceConfig {
         self.resolve(&TOML_NAMES, airspeed_m_s)
     }
 
+    /// The generator at `airspeed_m_s`, stepped every `dt_s`; with `level` and `altitude_m` its
+    /// intensities and scale lengths follow the flight condition's altitude
+    /// ([`Turbulence::follow_altitude`]).
+    pub fn build(&self, airspeed_m_s: f64, dt_s: f64) -> Result<Turbulence, DisturbanceError> {
+        self.generator(&TOML_NAMES, airspeed_m_s, dt_s)
+    }
+
+    fn generator(&self, names: &TurbulenceNames, airspeed_m_s: f64, dt_s: f64) -> Result<Turbulence, DisturbanceError> {
+        let mut t = Turbulence::new(self.resolve(names, airspeed_m_s)?, dt_s)?;
+        if let (Some(level), Some(altitude_m)) = (self.level, self.altitude_m) {
+            t.follow_altitude(level, altitude_m);
+        }
+        Ok(t)
+    }
+
     fn resolve(&self, names: &TurbulenceNames, airspeed_m_s: f64) -> Result<TurbulenceSpec, DisturbanceError> {
         let option = names.option;
         let inconsistent = |message: String| DisturbanceError::Inconsistent { option, message };
@@ -234,7 +249,7 @@ impl DisturbanceConfig {
     /// The disturbances for an aircraft at `airspeed_m_s`, stepped every `dt_s`.
     pub fn build(&self, airspeed_m_s: f64, dt_s: f64) -> Result<Disturbances, DisturbanceError> {
         let turbulence = match &self.turbulence {
-            Some(t) => Some(Turbulence::new(t.to_spec(airspeed_m_s)?, dt_s)?),
+            Some(t) => Some(t.build(airspeed_m_s, dt_s)?),
             None => None,
         };
         let mut disturbances = Disturbances::new(airspeed_m_s, turbulence)?;
@@ -345,6 +360,18 @@ impl std::str::FromStr for OneMinusCosine {
 /// Parses and validates a `--turbulence` spec (format in the module docs) for an aircraft at
 /// `airspeed_m_s`.
 pub fn parse_turbulence_spec(spec: &str, airspeed_m_s: f64) -> Result<TurbulenceSpec, DisturbanceError> {
+    turbulence_config(spec)?.resolve(&CLI_NAMES, airspeed_m_s)
+}
+
+/// The generator of a `--turbulence` spec at `airspeed_m_s`, stepped every `dt_s`; with `level`
+/// and `alt` its intensities and scale lengths follow the flight condition's altitude
+/// ([`Turbulence::follow_altitude`]).
+pub fn parse_turbulence(spec: &str, airspeed_m_s: f64, dt_s: f64) -> Result<Turbulence, DisturbanceError> {
+    turbulence_config(spec)?.generator(&CLI_NAMES, airspeed_m_s, dt_s)
+}
+
+/// A `--turbulence` spec as the configuration it stands for.
+fn turbulence_config(spec: &str) -> Result<TurbulenceConfig, DisturbanceError> {
     const OPTION: &str = "--turbulence";
     let (kind, [level, alt, sigma, sigma_u, sigma_v, sigma_w, l, l_u, l_v, l_w, seed, axes]) =
         split_spec(OPTION, spec, TURBULENCE_KEYS, TURBULENCE_EXPECTED)?;
@@ -398,7 +425,7 @@ pub fn parse_turbulence_spec(spec: &str, airspeed_m_s: f64) -> Result<Turbulence
         seed,
         axes: axes.map(str::to_string),
     };
-    config.resolve(&CLI_NAMES, airspeed_m_s)
+    Ok(config)
 }
 
 #[cfg(test)]

@@ -81,7 +81,12 @@ impl OneMinusCosine {
     /// after the gust, and zero for a non-positive or non-finite airspeed (the aircraft never
     /// enters the gust).
     pub fn velocity_m_s(&self, t_s: f64, airspeed_m_s: f64) -> f64 {
-        let x_m = airspeed_m_s * (t_s - self.start_s);
+        self.velocity_at_m(airspeed_m_s * (t_s - self.start_s))
+    }
+
+    /// Gust velocity (m/s) at the distance `x_m` flown into the gust (zero outside 0 ≤ x ≤ 2H
+    /// and for a non-finite x).
+    pub fn velocity_at_m(&self, x_m: f64) -> f64 {
         if x_m >= 0.0 && x_m <= 2.0 * self.gradient_m {
             0.5 * self.amplitude_m_s * (1.0 - libm::cos(std::f64::consts::PI * x_m / self.gradient_m))
         } else {
@@ -91,7 +96,12 @@ impl OneMinusCosine {
 
     /// The gust at `t_s` as a gust velocity on its axis.
     pub fn gust_velocity(&self, t_s: f64, airspeed_m_s: f64) -> GustVelocity {
-        let value = self.velocity_m_s(t_s, airspeed_m_s);
+        self.gust_velocity_at_m(airspeed_m_s * (t_s - self.start_s))
+    }
+
+    /// The gust at the distance `x_m` flown into it, as a gust velocity on its axis.
+    pub fn gust_velocity_at_m(&self, x_m: f64) -> GustVelocity {
+        let value = self.velocity_at_m(x_m);
         match self.axis {
             GustAxis::Vertical => GustVelocity { w_m_s: value, ..GustVelocity::default() },
             GustAxis::Lateral => GustVelocity { v_m_s: value, ..GustVelocity::default() },

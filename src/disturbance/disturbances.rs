@@ -1,6 +1,14 @@
 //! The disturbance aggregate the plant steps: an optional turbulence generator plus up to
 //! [`GUST_CAPACITY`] scheduled 1 − cos gusts in a fixed array (no allocation when scheduling or
 //! stepping), summed into one gust velocity per plant step.
+//!
+//! # A moving flight condition
+//! A discrete gust is a profile in the distance x flown into it (the frozen field). At constant
+//! airspeed x = V (t − t0); when the airspeed changes ([`Disturbances::set_airspeed`]) each gust
+//! keeps an anchor (t_a, x_a) with x = x_a + V (t − t_a), moved to the change, so x stays the
+//! distance flown (exact for an airspeed constant over each step) and the gust is met over its
+//! length 2H whatever the speed history. Turbulence follows through
+//! [`Disturbances::adopt_turbulence`] (new filters, the same field and noise streams).
 
 use super::{positive, DisturbanceError, GustVelocity, OneMinusCosine, Turbulence};
 
@@ -12,7 +20,15 @@ pub const GUST_CAPACITY: usize = 8;
 pub struct Disturbances {
     airspeed_m_s: f64,
     turbulence: Option<Turbulence>,
-    gusts: [Option<OneMinusCosine>; GUST_CAPACITY],
+    gusts: [Option<Scheduled>; GUST_CAPACITY],
+}
+
+/// A scheduled gust and its distance anchor: x = `x_m` + V (t − `t_s`) into the gust.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Scheduled {
+    gust: OneMinusCosine,
+    t_s: f64,
+    x_m: f64,
 }
 
 impl Disturbances {
@@ -46,7 +62,7 @@ impl Disturbances {
     pub fn schedule_gust(&mut self, gust: OneMinusCosine) -> Result<(), DisturbanceError> {
         match self.gusts.iter_mut().find(|slot| slot.is_none()) {
             Some(slot) => {
-                *slot = Some(gust);
+                *slot = Some(Scheduled { gust, t_s: gust.start_s(), x_m: 0.0 });
                 Ok(())
             }
             None => Err(DisturbanceError::ScheduleFull { capacity: GUST_CAPACITY }),
@@ -55,7 +71,33 @@ impl Disturbances {
 
     /// The scheduled gusts not yet retired.
     pub fn scheduled(&self) -> impl Iterator<Item = &OneMinusCosine> {
-        self.gusts.iter().flatten()
+        self.gusts.iter().flatten().map(|s| &s.gust)
+    }
+
+    /// The airspeed is `airspeed_m_s` from plant time `t_s` on (a moving flight condition): the
+    /// gusts' distance anchors move to `t_s` (module doc) and the gust angles are taken at the
+    /// new speed. Turbulence is retuned separately ([`Disturbances::adopt_turbulence`]). Nothing
+    /// changes when the speed is the same; a non-finite or non-positive speed is ignored.
+    /// Allocation-free.
+    pub fn set_airspeed(&mut self, t_s: f64, airspeed_m_s: f64) {
+        if airspeed_m_s == self.airspeed_m_s || !(airspeed_m_s.is_finite() && airspeed_m_s > 0.0) {
+            return;
+        }
+        for s in self.gusts.iter_mut().flatten() {
+            if t_s > s.t_s {
+                s.x_m += self.airspeed_m_s * (t_s - s.t_s);
+                s.t_s = t_s;
+            }
+        }
+        self.airspeed_m_s = airspeed_m_s;
+    }
+
+    /// Continues the turbulence with the filters `f` ([`Turbulence::adopt`]); no-op without
+    /// turbulence. Allocation-free.
+    pub fn adopt_turbulence(&mut self, f: &super::TurbulenceFilters) {
+        if let Some(t) = &mut self.turbulence {
+            t.adopt(f);
+        }
     }
 
     /// Takes `other`'s gust schedule (turbulence untouched; see [`Turbulence::reset`]).
@@ -74,9 +116,10 @@ impl Disturbances {
     pub fn step(&mut self, t_s: f64) -> GustVelocity {
         let mut total = self.turbulence.as_mut().map(Turbulence::step).unwrap_or_default();
         for slot in &mut self.gusts {
-            if let Some(gust) = slot {
-                total = total + gust.gust_velocity(t_s, self.airspeed_m_s);
-                if t_s > gust.end_s(self.airspeed_m_s) {
+            if let Some(s) = slot {
+                let x_m = s.x_m + self.airspeed_m_s * (t_s - s.t_s);
+                total = total + s.gust.gust_velocity_at_m(x_m);
+                if x_m > 2.0 * s.gust.gradient_m() {
                     *slot = None;
                 }
             }
@@ -110,6 +153,27 @@ mod tests {
         assert!((d.step(2.0).v_m_s - 4.0).abs() < 1e-12);
         d.step(3.0);
         assert_eq!(d.pending_gusts(), 0);
+    }
+
+    /// H = 25 m entered at 50 m/s; a quarter second in (x = H/2) the speed halves: the peak is
+    /// met at x = H, 0.5 s later, and the gust left at x = 2H, 1.5 s after the change.
+    #[test]
+    fn a_gust_is_flown_by_distance_when_the_speed_changes() {
+        let mut d = Disturbances::new(50.0, None).unwrap();
+        d.schedule_gust(gust(GustAxis::Vertical, 1.0)).unwrap();
+        assert!((d.step(1.25).w_m_s - 2.0).abs() < 1e-12, "half way up at x = H/2");
+        d.set_airspeed(1.25, 25.0);
+        assert!((d.step(1.75).w_m_s - 4.0).abs() < 1e-12, "the peak at x = H");
+        assert!(d.step(2.74).w_m_s > 0.0);
+        assert_eq!(d.pending_gusts(), 1);
+        assert_eq!(d.step(2.76).w_m_s, 0.0);
+        assert_eq!(d.pending_gusts(), 0, "left at x = 2H");
+        // The same speed again changes nothing.
+        let mut e = Disturbances::new(50.0, None).unwrap();
+        e.schedule_gust(gust(GustAxis::Vertical, 1.0)).unwrap();
+        let mut f = e.clone();
+        f.set_airspeed(1.1, 50.0);
+        assert_eq!(e.step(1.3), f.step(1.3));
     }
 
     #[test]

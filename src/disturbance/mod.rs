@@ -52,14 +52,16 @@ use std::ops::Add;
 
 use serde::Deserialize;
 
-pub use config::{parse_gust_spec, parse_turbulence_spec, DisturbanceConfig, GustConfig, TurbulenceConfig};
+pub use config::{
+    parse_gust_spec, parse_turbulence, parse_turbulence_spec, DisturbanceConfig, GustConfig, TurbulenceConfig,
+};
 pub use discrete::{
     cs25_design_gust_velocity_eas_m_s, cs25_design_gust_velocity_tas_m_s, cs25_reference_gust_velocity_eas_m_s,
     eas_to_tas_m_s, pratt_walker_delta_n, OneMinusCosine, PrattWalkerInput, PrattWalkerLoad,
 };
 pub use disturbances::{Disturbances, GUST_CAPACITY};
 pub use isa::isa_density_ratio;
-pub use turbulence::{Turbulence, TurbulenceSpec};
+pub use turbulence::{AltitudeLaw, Turbulence, TurbulenceFilters, TurbulenceSpec, TurbulenceTuner};
 
 /// Axis of a gust: of a discrete gust, and of a gust input of the model (its column of Q_hG).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize, serde::Serialize)]

@@ -89,18 +89,24 @@ impl TurbulenceSpec {
     }
 }
 
-/// One axis: its exact discrete filter, noise stream and state, as plain arrays of
-/// [`FILTER_STATES`] (the filter's `order` first entries are used; the rest stay zero).
-#[derive(Debug, Clone)]
-struct AxisGenerator {
-    enabled: bool,
-    stream: u64,
+/// One axis's exact discrete filter at one airspeed, scale length and intensity, as plain arrays
+/// of [`FILTER_STATES`] (the filter's `order` first entries are used; the rest stay zero).
+#[derive(Debug, Clone, Copy)]
+struct AxisFilter {
     order: usize,
     transition: Square,
     noise_factor: Square,
     stationary_factor: Square,
     output: [f64; FILTER_STATES],
     variance_m2_s2: f64,
+}
+
+/// One axis: its filter, noise stream and state.
+#[derive(Debug, Clone)]
+struct AxisGenerator {
+    enabled: bool,
+    stream: u64,
+    filter: AxisFilter,
     state: [f64; FILTER_STATES],
     normals: NormalStream,
 }
@@ -117,24 +123,32 @@ fn rows(m: &DMatrix<f64>) -> Square {
     out
 }
 
-impl AxisGenerator {
+impl AxisFilter {
     fn new(spec: &TurbulenceSpec, axis: TurbulenceAxis, dt_s: f64) -> Result<Self, DisturbanceError> {
         let r = realise(spec.model, axis, spec.sigma_m_s.get(axis), spec.scale_length_m.get(axis), spec.airspeed_m_s);
         let intensity = &r.b * r.b.transpose() * PI;
         let discrete = discretise(&r.a, &intensity, dt_s)?;
         let p = stationary_covariance(&r.a, &intensity)?;
-        let stream = axis.index() as u64;
         let mut output = [0.0; FILTER_STATES];
         output[..r.order].copy_from_slice(r.c.as_slice());
-        let mut generator = AxisGenerator {
-            enabled: spec.axes.get(axis),
-            stream,
+        Ok(AxisFilter {
             order: r.order,
             transition: rows(&discrete.transition),
             noise_factor: rows(&psd_cholesky(&discrete.noise_covariance)),
             stationary_factor: rows(&psd_cholesky(&p)),
             output,
             variance_m2_s2: (r.c.transpose() * &p * &r.c)[0],
+        })
+    }
+}
+
+impl AxisGenerator {
+    fn new(spec: &TurbulenceSpec, axis: TurbulenceAxis, dt_s: f64) -> Result<Self, DisturbanceError> {
+        let stream = axis.index() as u64;
+        let mut generator = AxisGenerator {
+            enabled: spec.axes.get(axis),
+            stream,
+            filter: AxisFilter::new(spec, axis, dt_s)?,
             state: [0.0; FILTER_STATES],
             normals: NormalStream::new(spec.seed, stream),
         };
@@ -147,7 +161,8 @@ impl AxisGenerator {
         self.state = [0.0; FILTER_STATES];
         if self.enabled {
             let zero = [[0.0; FILTER_STATES]; FILTER_STATES];
-            self.state = advanced(&mut self.normals, self.order, &self.state, &zero, &self.stationary_factor);
+            let f = &self.filter;
+            self.state = advanced(&mut self.normals, f.order, &self.state, &zero, &f.stationary_factor);
         }
     }
 
@@ -155,12 +170,13 @@ impl AxisGenerator {
         if !self.enabled {
             return 0.0;
         }
+        let f = &self.filter;
         let (mut y, mut i) = (0.0, 0);
-        while i < self.order {
-            y += self.output[i] * self.state[i];
+        while i < f.order {
+            y += f.output[i] * self.state[i];
             i += 1;
         }
-        self.state = advanced(&mut self.normals, self.order, &self.state, &self.transition, &self.noise_factor);
+        self.state = advanced(&mut self.normals, f.order, &self.state, &f.transition, &f.noise_factor);
         y
     }
 }
@@ -199,12 +215,70 @@ fn advanced(
     out
 }
 
+/// The discrete filters of a [`Turbulence`] at one flight condition, without state: what a change
+/// of the flight condition swaps in ([`Turbulence::adopt`]).
+#[derive(Debug, Clone, Copy)]
+pub struct TurbulenceFilters {
+    spec: TurbulenceSpec,
+    axes: [AxisFilter; 3],
+}
+
+impl TurbulenceFilters {
+    pub fn spec(&self) -> &TurbulenceSpec {
+        &self.spec
+    }
+}
+
 /// A running turbulence generator at a fixed time step.
 #[derive(Debug, Clone)]
 pub struct Turbulence {
     spec: TurbulenceSpec,
     dt_s: f64,
     axes: [AxisGenerator; 3],
+    altitude_law: Option<AltitudeLaw>,
+}
+
+/// Turbulence whose intensities and scale lengths follow the altitude (MIL-F-8785C at a level).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AltitudeLaw {
+    pub level: TurbulenceLevel,
+    /// Altitude above ground at the start condition, m: the flight condition's altitude changes
+    /// move it by the same amount (the ground's elevation is constant).
+    pub altitude_m: f64,
+}
+
+/// A generator's spec, step and altitude law: builds its filters at another flight condition.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TurbulenceTuner {
+    pub spec: TurbulenceSpec,
+    pub dt_s: f64,
+    pub altitude_law: Option<AltitudeLaw>,
+}
+
+impl TurbulenceTuner {
+    /// The filters at `airspeed_m_s` (the frozen field crossed at the new speed: L/V changes) and
+    /// `climb_m` above the start condition (with an [`AltitudeLaw`], σ and L at the new height
+    /// above ground; otherwise the configured σ and L), for [`Turbulence::adopt`]. Allocates (the
+    /// discretisation): build it off the real-time thread.
+    pub fn filters_for(&self, airspeed_m_s: f64, climb_m: f64) -> Result<TurbulenceFilters, DisturbanceError> {
+        let (sigma_m_s, scale_length_m) = match self.altitude_law {
+            Some(law) => {
+                let p = milspec_turbulence(self.spec.model, law.level, law.altitude_m + climb_m)?;
+                (p.sigma_m_s, p.scale_length_m)
+            }
+            None => (self.spec.sigma_m_s, self.spec.scale_length_m),
+        };
+        let spec = TurbulenceSpec { airspeed_m_s, sigma_m_s, scale_length_m, ..self.spec };
+        spec.validate()?;
+        Ok(TurbulenceFilters {
+            spec,
+            axes: [
+                AxisFilter::new(&spec, TurbulenceAxis::U, self.dt_s)?,
+                AxisFilter::new(&spec, TurbulenceAxis::V, self.dt_s)?,
+                AxisFilter::new(&spec, TurbulenceAxis::W, self.dt_s)?,
+            ],
+        })
+    }
 }
 
 impl Turbulence {
@@ -217,7 +291,7 @@ impl Turbulence {
             AxisGenerator::new(&spec, TurbulenceAxis::V, dt_s)?,
             AxisGenerator::new(&spec, TurbulenceAxis::W, dt_s)?,
         ];
-        Ok(Turbulence { spec, dt_s, axes })
+        Ok(Turbulence { spec, dt_s, axes, altitude_law: None })
     }
 
     /// The turbulence at the current sample, then advances one `dt_s`: after construction or
@@ -245,10 +319,46 @@ impl Turbulence {
         self.dt_s
     }
 
+    /// What building this generator's filters at another condition needs ([`TurbulenceTuner`]):
+    /// plain data, to send to a model-builder thread.
+    pub fn tuner(&self) -> TurbulenceTuner {
+        TurbulenceTuner { spec: self.spec, dt_s: self.dt_s, altitude_law: self.altitude_law }
+    }
+
+    /// Intensities and scale lengths that follow the altitude: MIL-F-8785C at `level`, at
+    /// `altitude_m` above ground at the start condition ([`TurbulenceTuner::filters_for`]).
+    pub fn follow_altitude(&mut self, level: TurbulenceLevel, altitude_m: f64) {
+        self.altitude_law = Some(AltitudeLaw { level, altitude_m });
+    }
+
+    /// Continues the same frozen field at the airspeed, intensities and scale lengths of `f`
+    /// (built by [`TurbulenceTuner::filters_for`] of this generator's [`Turbulence::tuner`]): the filter coefficients are
+    /// replaced and each axis's state x is rescaled by √(L_old V_new / (L_new V_old)). Every
+    /// section state of a filter is white noise of intensity π passed through poles at p/T,
+    /// T = L/V, so x·√(L/V) has a stationary distribution that depends on neither L nor V (it is
+    /// the state of the same spatial filter in the distance L·Ω); with σ and L unchanged the
+    /// output C x is then exactly continuous, and the noise streams go on (the run stays
+    /// deterministic for its seed). A change of σ scales the output by σ_new/σ_old.
+    /// Allocation-free.
+    pub fn adopt(&mut self, f: &TurbulenceFilters) {
+        for (k, axis) in TurbulenceAxis::ALL.into_iter().enumerate() {
+            let scale = (self.spec.scale_length_m.get(axis) * f.spec.airspeed_m_s
+                / (f.spec.scale_length_m.get(axis) * self.spec.airspeed_m_s))
+                .sqrt();
+            let g = &mut self.axes[k];
+            for x in &mut g.state[..g.filter.order] {
+                *x *= scale;
+            }
+            g.filter = f.axes[k];
+        }
+        self.spec = f.spec;
+    }
+
     /// Stationary variance of each axis's output, m²/s² (σ² for Dryden, σ² times the variance
     /// ratio of [`super::shaping::spectrum_fit`] for von Kármán; that of a disabled axis too).
     pub fn stationary_variance_m2_s2(&self) -> PerAxis<f64> {
-        PerAxis { u: self.axes[0].variance_m2_s2, v: self.axes[1].variance_m2_s2, w: self.axes[2].variance_m2_s2 }
+        let v = |k: usize| self.axes[k].filter.variance_m2_s2;
+        PerAxis { u: v(0), v: v(1), w: v(2) }
     }
 }
 
@@ -293,6 +403,43 @@ mod tests {
             assert_eq!(first, bits(&mut a, 10_000));
             other.reset(42);
             assert_eq!(first, bits(&mut other, 10_000));
+        }
+    }
+
+    /// Retuned to the same condition the generator goes on bit for bit; to another airspeed
+    /// and scale length, the output at the swap is continuous (the state rescaled) and the
+    /// filters are those of a generator made there.
+    #[test]
+    fn adopted_filters_continue_the_same_field() {
+        for model in [TurbulenceModel::Dryden, TurbulenceModel::VonKarman] {
+            let mut a = Turbulence::new(spec(model), 0.01).unwrap();
+            let mut b = a.clone();
+            let _ = (bits(&mut a, 100), bits(&mut b, 100));
+            let same = b.tuner().filters_for(50.0, 0.0).unwrap();
+            b.adopt(&same);
+            assert_eq!(bits(&mut a, 1000), bits(&mut b, 1000), "{model:?}: same condition");
+
+            let scale = PerAxis { u: 400.0, v: 300.0, w: 90.0 };
+            let mut tuner = a.tuner();
+            tuner.spec.scale_length_m = scale;
+            let other = tuner.filters_for(65.0, 0.0).unwrap();
+            let before = a.clone().step();
+            a.adopt(&other);
+            let after = a.clone().step();
+            for (x, y, sigma) in
+                [(before.u_m_s, after.u_m_s, 2.0), (before.v_m_s, after.v_m_s, 1.5), (before.w_m_s, after.w_m_s, 1.0)]
+            {
+                // ~10 states, products and a square root: a few ulps of σ.
+                assert!((x - y).abs() <= 64.0 * f64::EPSILON * sigma, "{model:?}: {x} -> {y}");
+            }
+            let fresh =
+                Turbulence::new(TurbulenceSpec { airspeed_m_s: 65.0, scale_length_m: scale, ..spec(model) }, 0.01)
+                    .unwrap();
+            assert_eq!(a.spec(), fresh.spec());
+            for k in 0..3 {
+                assert_eq!(a.axes[k].filter.transition, fresh.axes[k].filter.transition, "{model:?} axis {k}");
+                assert_eq!(a.axes[k].filter.output, fresh.axes[k].filter.output);
+            }
         }
     }
 
@@ -351,11 +498,12 @@ mod tests {
             let mut t = Turbulence::new(spec(TurbulenceModel::VonKarman), dt).unwrap();
             assert!((0..100).map(|_| t.step()).all(|g| g.u_m_s.is_finite() && g.w_m_s.is_finite()));
             let w = &t.axes[2];
-            let n = w.order;
-            let ft_c: Vec<f64> = (0..n).map(|j| (0..n).map(|i| w.noise_factor[i][j] * w.output[i]).sum()).collect();
+            let n = w.filter.order;
+            let ft_c: Vec<f64> =
+                (0..n).map(|j| (0..n).map(|i| w.filter.noise_factor[i][j] * w.filter.output[i]).sum()).collect();
             let one_step_variance: f64 = ft_c.iter().map(|v| v * v).sum();
             if dt > 1.0 {
-                assert!((one_step_variance / w.variance_m2_s2 - 1.0).abs() < 1e-9, "{one_step_variance}");
+                assert!((one_step_variance / w.filter.variance_m2_s2 - 1.0).abs() < 1e-9, "{one_step_variance}");
             }
         }
         let zero = TurbulenceSpec { sigma_m_s: PerAxis::splat(0.0), ..spec(TurbulenceModel::Dryden) };

@@ -24,7 +24,7 @@ use std::sync::Arc;
 use super::point::{Air, Condition, PointSpec};
 use super::schedule::Schedule;
 use super::{EnvelopeError, ModelFamily};
-use crate::disturbance::isa;
+use crate::disturbance::{isa, TurbulenceFilters, TurbulenceTuner};
 use crate::plant::{ActuatorSpec, DiscretePlant, PlantOptions};
 use crate::unified::trim::Trim;
 
@@ -48,6 +48,10 @@ pub struct Update {
     /// The least-damped elastic root of the model: (mode, Re λ, Im λ) in 1/s, rad/s.
     pub least_damped_elastic: Option<(String, f64, f64)>,
     pub warnings: Vec<String>,
+    /// The turbulence filters at the new condition, when the plant flies through turbulence.
+    pub turbulence: Option<TurbulenceFilters>,
+    /// The model's unstable roots: (name, description), as the stability policy names them.
+    pub unstable: Vec<(String, String)>,
     /// The change of the rigid-body coordinates that keeps the stability-axis state (u, w, q,
     /// θ, β, p, r, φ and the positions) where it is: [ξ_R; ξ̇_R]_new = T_A,new T_A,old⁻¹
     /// [ξ_R; ξ̇_R]_old, and their indices in the plant state (None without unit rigid modes).
@@ -78,6 +82,13 @@ pub struct Builder {
     /// The actuators with the trim deflection of the case's own condition.
     pub base_actuators: Vec<ActuatorSpec>,
     pub opts: PlantOptions,
+    /// The condition the plant started at (turbulence by altitude follows the climb from it).
+    pub start: Condition,
+}
+
+/// The ISA altitude of a condition (its own, or the one of its density), m.
+fn altitude_of(c: &Condition) -> Option<f64> {
+    c.altitude_m.or_else(|| isa::isa_altitude_for_density_m(c.rho_kg_m3))
 }
 
 impl Builder {
@@ -123,8 +134,15 @@ impl Builder {
         Some((idx, a))
     }
 
-    /// The plant at `c`, taking over from the model at `from`.
-    pub fn build(&self, c: &Condition, from: &Condition) -> Result<Update, String> {
+    /// The plant at `c`, taking over from the model at `from`; with `turbulence` (the running
+    /// generator's [`TurbulenceTuner`]) also its filters at `c` (V, and the climb from the start
+    /// condition for turbulence by altitude).
+    pub fn build(
+        &self,
+        c: &Condition,
+        from: &Condition,
+        turbulence: Option<&TurbulenceTuner>,
+    ) -> Result<Update, String> {
         let at = self.family.at(c).map_err(|e| e.to_string())?;
         let mut acts = self.base_actuators.clone();
         for (a, d) in acts.iter_mut().zip(&at.trim.delta_rad) {
@@ -140,6 +158,19 @@ impl Builder {
             .map_err(|e| format!("at V = {} m/s, rho = {:.5} kg/m3 (Mach {:.4}): {e}", c.v_m_s, c.rho_kg_m3, c.mach))?;
         let least = least_damped(&at.assembled);
         let rigid_change = self.rigid_change(from, c, plant.combined().n_actuator_states);
+        let unstable = plant.unstable_modes().iter().map(|m| (m.name.clone(), m.describe())).collect();
+        let turbulence = match turbulence {
+            None => None,
+            Some(t) => {
+                let climb_m = match (altitude_of(c), altitude_of(&self.start)) {
+                    (Some(h), Some(h0)) => h - h0,
+                    _ => 0.0,
+                };
+                Some(t.filters_for(c.v_m_s, climb_m).map_err(|e| {
+                    format!("at V = {} m/s, rho = {:.5} kg/m3: the turbulence: {e}", c.v_m_s, c.rho_kg_m3)
+                })?)
+            }
+        };
         Ok(Update {
             condition: *c,
             plant,
@@ -147,6 +178,8 @@ impl Builder {
             mach_tables: at.mach_tables,
             least_damped_elastic: least,
             warnings: at.warnings,
+            turbulence,
+            unstable,
             rigid_change,
         })
     }
@@ -172,8 +205,16 @@ pub struct EnvelopeDriver {
     /// Warnings not yet printed (each once).
     pub new_warnings: Vec<String>,
     warned: Vec<String>,
+    /// Names of the unstable roots of the plant's model (warned about once on entering).
+    unstable: Vec<(String, String)>,
     resting: bool,
+    /// What [`EnvelopeDriver::reset`] returns to: the start's trim, Mach tables, least-damped
+    /// root and unstable roots.
+    start_record: StartRecord,
 }
+
+/// The start's trim, Mach tables, least-damped elastic root and unstable roots.
+type StartRecord = (Trim, String, Option<(String, f64, f64)>, Vec<(String, String)>);
 
 fn approach(x: f64, target: f64, step: f64) -> f64 {
     if (target - x).abs() <= step {
@@ -194,8 +235,11 @@ impl EnvelopeDriver {
         }
         let (_, mach_tables, _) = family.aero_at(start.mach)?;
         let least_damped_elastic = family.at(&start).ok().and_then(|at| least_damped(&at.assembled));
+        let unstable: Vec<(String, String)> =
+            plant.unstable_modes().iter().map(|m| (m.name.clone(), m.describe())).collect();
+        let start_record = (trim.clone(), mach_tables.clone(), least_damped_elastic.clone(), unstable.clone());
         Ok(EnvelopeDriver {
-            builder: Builder { family, base_actuators: base, opts: *plant.options() },
+            builder: Builder { family, base_actuators: base, opts: *plant.options(), start },
             schedule: None,
             mv: None,
             now: PointSpec { v_m_s: start.v_m_s, air: Air::RhoKgM3(start.rho_kg_m3) },
@@ -208,8 +252,25 @@ impl EnvelopeDriver {
             least_damped_elastic,
             new_warnings: Vec::new(),
             warned: Vec::new(),
+            unstable,
             resting: true,
+            start_record,
         })
+    }
+
+    /// Back to the start condition with the start's model (the caller puts the start plant
+    /// back): a schedule flies again from sim time 0, a move is dropped, a refusal forgotten.
+    /// The update count goes on. Allocates (copies of the start's record).
+    pub fn reset(&mut self) {
+        let start = self.builder.start;
+        self.mv = None;
+        self.now = PointSpec { v_m_s: start.v_m_s, air: Air::RhoKgM3(start.rho_kg_m3) };
+        self.model = start;
+        self.pending = false;
+        self.refused = None;
+        self.resting = self.schedule.is_none();
+        let (trim, mach, least, unstable) = self.start_record.clone();
+        (self.trim, self.mach_tables, self.least_damped_elastic, self.unstable) = (trim, mach, least, unstable);
     }
 
     /// The condition of the plant's model now.
@@ -225,6 +286,11 @@ impl EnvelopeDriver {
     /// A schedule or a move is still changing the condition.
     pub fn is_moving(&self) -> bool {
         !self.resting
+    }
+
+    /// A model update was asked for and is not taken over yet (free-running).
+    pub fn pending(&self) -> bool {
+        self.pending
     }
 
     pub fn has_schedule(&self) -> bool {
@@ -336,10 +402,33 @@ impl EnvelopeDriver {
         std::mem::swap(&mut self.mach_tables, &mut u.mach_tables);
         std::mem::swap(&mut self.least_damped_elastic, &mut u.least_damped_elastic);
         for w in u.warnings.drain(..) {
-            if !self.warned.contains(&w) {
-                self.warned.push(w.clone());
-                self.new_warnings.push(w);
+            self.warn_once(w.clone(), w);
+        }
+        // Crossing into instability (only possible with allow_unstable for the roots the policy
+        // refuses; slow divergences always run): once per root.
+        for (name, describe) in &u.unstable {
+            if !self.unstable.iter().any(|(n, _)| n == name) {
+                let c = &self.model;
+                let text = format!(
+                    "flight condition V = {:.3} m/s, rho = {:.5} kg/m3 (Mach {:.4}): the model is now open-loop unstable in {name}: {describe}; it runs",
+                    c.v_m_s, c.rho_kg_m3, c.mach
+                );
+                self.warn_once(format!("unstable:{name}"), text);
             }
+        }
+        std::mem::swap(&mut self.unstable, &mut u.unstable);
+    }
+
+    /// The warnings not printed yet (each once); allocates only when there is one.
+    pub fn take_new_warnings(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.new_warnings)
+    }
+
+    /// Queues `text` for printing unless `key` was warned about before.
+    fn warn_once(&mut self, key: String, text: String) {
+        if !self.warned.contains(&key) {
+            self.warned.push(key);
+            self.new_warnings.push(text);
         }
     }
 
@@ -363,18 +452,25 @@ impl EnvelopeDriver {
     }
 
     /// Deterministic modes: advance to the step at `t_s`, and when an update is due build it
-    /// now and let `plant` take it over. Returns the replaced model's plant, to be dropped by
-    /// the caller (outside any real-time section).
-    pub fn step_boundary(&mut self, t_s: f64, dt_s: f64, plant: &mut DiscretePlant) -> Option<DiscretePlant> {
+    /// now and let `plant` take it over. Returns the update, which holds the replaced model's
+    /// plant (to be dropped by the caller, outside any real-time section) and the turbulence
+    /// filters at the new condition (when `turbulence` was given).
+    pub fn step_boundary(
+        &mut self,
+        t_s: f64,
+        dt_s: f64,
+        plant: &mut DiscretePlant,
+        turbulence: Option<&TurbulenceTuner>,
+    ) -> Option<Update> {
         let c = self.advance(t_s, dt_s)?;
-        match self.builder.build(&c, &self.model) {
+        match self.builder.build(&c, &self.model, turbulence) {
             Ok(mut u) => match plant.adopt(&mut u.plant) {
                 Ok(()) => {
                     if let Some((idx, m)) = &u.rigid_change {
                         plant.transform_states(idx, m);
                     }
                     self.taken_over(&mut u);
-                    Some(u.plant)
+                    Some(u)
                 }
                 Err(e) => {
                     self.failed(e.to_string());

@@ -126,10 +126,12 @@ impl GustInput {
         self.rate = [0.0; MAX_GUST_AXES];
     }
 
-    /// Back to t = 0: the configured gusts re-armed, turbulence restarted from its seed (the
-    /// same sequence again). Allocation-free.
+    /// Back to t = 0: the configured gusts re-armed, the start's airspeed and turbulence filters,
+    /// turbulence restarted from its seed (the same sequence again). Allocation-free.
     pub fn reset(&mut self) {
-        self.now.restore_gusts_from(&self.initial);
+        // The whole aggregate (gusts, airspeed, the turbulence's filters at the start condition):
+        // plain arrays, no allocation.
+        self.now.clone_from(&self.initial);
         if let (Some(t), Some(seed)) = (self.now.turbulence_mut(), self.seed) {
             t.reset(seed);
         }
@@ -161,6 +163,25 @@ impl GustInput {
             self.prev[k] = a;
         }
         &self.rate[..self.ng]
+    }
+
+    /// A moving flight condition: the airspeed is `airspeed_m_s` from plant time `t_s` on (the
+    /// gust angles w_G/V at it, the discrete gusts flown by distance:
+    /// [`Disturbances::set_airspeed`]). Allocation-free.
+    pub fn set_airspeed(&mut self, t_s: f64, airspeed_m_s: f64) {
+        self.now.set_airspeed(t_s, airspeed_m_s);
+    }
+
+    /// What the turbulence's filters at another condition are built from (None without
+    /// turbulence): plain data, for a model-builder thread.
+    pub fn turbulence_tuner(&self) -> Option<crate::disturbance::TurbulenceTuner> {
+        self.now.turbulence().map(|t| t.tuner())
+    }
+
+    /// The turbulence goes on with the filters `f` (same field, same noise streams; see
+    /// [`crate::disturbance::Turbulence::adopt`]). Allocation-free.
+    pub fn adopt_turbulence(&mut self, f: &crate::disturbance::TurbulenceFilters) {
+        self.now.adopt_turbulence(f);
     }
 
     /// Gusts still scheduled (at most [`crate::disturbance::GUST_CAPACITY`]).

@@ -245,7 +245,7 @@ impl<C: Clock> Runtime<C> {
     /// for this plant. Free-running builds its models on a worker thread.
     pub fn set_envelope(&mut self, driver: crate::envelope::EnvelopeDriver) -> std::io::Result<()> {
         let threaded = self.s.mode == Mode::FreeRunning;
-        self.envelope = Some(super::envelope::EnvelopeRt::new(driver, threaded)?);
+        self.envelope = Some(super::envelope::EnvelopeRt::new(driver, &self.plant, threaded)?);
         Ok(())
     }
 
@@ -418,7 +418,7 @@ impl<C: Clock> Runtime<C> {
         if let Some(env) = &mut self.envelope {
             let dt = self.plant.dt_s();
             let clock = &self.clock;
-            env.before_step(self.step_index as f64 * dt, dt, &mut self.plant, &|| clock.now_ns());
+            env.before_step(self.step_index as f64 * dt, dt, &mut self.plant, self.gust.as_mut(), &|| clock.now_ns());
             self.cmd.follow_trim(self.plant.trim_command());
             if !env.driver.new_warnings.is_empty() {
                 for w in env.take_warnings() {
@@ -468,6 +468,10 @@ impl<C: Clock> Runtime<C> {
         let ok = ControlReply { id: req.id, accepted: true, reason: FixedStr::new(), step_index: self.step_index };
         let (reply, changed) = match req.op {
             ControlOp::ResetToTrim => {
+                if let Some(env) = &mut self.envelope {
+                    env.reset(&mut self.plant);
+                    self.cmd.follow_trim(self.plant.trim_command());
+                }
                 self.plant.reset_to_trim();
                 if let Some(g) = &mut self.gust {
                     g.reset();
@@ -650,7 +654,7 @@ impl<C: Clock> Runtime<C> {
             match target.resolve(&env.driver.builder.family.case.flight) {
                 Err(e) => return (Self::refuse(id, step, format_args!("set_flight_condition: {e}")), false),
                 Ok(c) => {
-                    if let Err(e) = env.driver.builder.build(&c, env.driver.model_condition()) {
+                    if let Err(e) = env.driver.builder.build(&c, env.driver.model_condition(), None) {
                         return (Self::refuse(id, step, format_args!("set_flight_condition: {e}")), false);
                     }
                 }

@@ -10,9 +10,10 @@
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
 
 use super::fixed::FixedStr;
+use crate::disturbance::TurbulenceTuner;
 use crate::envelope::driver::Builder;
 use crate::envelope::{Condition, EnvelopeDriver, Update};
-use crate::plant::DiscretePlant;
+use crate::plant::{DiscretePlant, GustInput};
 use aeroplant_proto::MAX_SURFACES;
 
 /// What the status reports about the flight condition (fixed size, no allocation).
@@ -71,21 +72,24 @@ impl Default for FlightStatusRt {
     }
 }
 
+/// A build request: the condition, the model's condition it takes over from, the turbulence.
+type Request = (Condition, Condition, Option<TurbulenceTuner>);
+
 struct Worker {
-    requests: SyncSender<(Condition, Condition)>,
+    requests: SyncSender<Request>,
     done: Receiver<(Result<Update, String>, u64)>,
     graveyard: SyncSender<DiscretePlant>,
 }
 
 fn spawn_worker(builder: Builder) -> std::io::Result<Worker> {
-    let (requests, req_rx) = sync_channel::<(Condition, Condition)>(1);
+    let (requests, req_rx) = sync_channel::<Request>(1);
     let (done_tx, done) = sync_channel::<(Result<Update, String>, u64)>(1);
     let (graveyard, grave_rx) = sync_channel::<DiscretePlant>(4);
     std::thread::Builder::new().name("aeroplant-envelope".into()).spawn(move || {
-        while let Ok((c, from)) = req_rx.recv() {
+        while let Ok((c, from, turbulence)) = req_rx.recv() {
             while grave_rx.try_recv().is_ok() {}
             let t0 = std::time::Instant::now();
-            let r = builder.build(&c, &from);
+            let r = builder.build(&c, &from, turbulence.as_ref());
             let ns = t0.elapsed().as_nanos() as u64;
             if done_tx.send((r, ns)).is_err() {
                 break;
@@ -113,7 +117,7 @@ pub fn for_family(
     if let Some(s) = schedule {
         driver.set_schedule(s.clone());
     }
-    EnvelopeRt::new(driver, threaded).map(Some).map_err(|e| format!("starting the model builder thread: {e}"))
+    EnvelopeRt::new(driver, plant, threaded).map(Some).map_err(|e| format!("starting the model builder thread: {e}"))
 }
 
 /// A driver and, in free-running, its worker.
@@ -123,11 +127,16 @@ pub struct EnvelopeRt {
     status: FlightStatusRt,
     scratch: [f64; MAX_SURFACES],
     last_update_ns: u64,
+    /// The plant at the start condition, put back by [`EnvelopeRt::reset`].
+    start_plant: DiscretePlant,
+    /// Builds asked for before a reset whose results are still to come (free-running): dropped.
+    stale_builds: u32,
 }
 
 impl EnvelopeRt {
-    /// `threaded`: build on a worker thread (free-running).
-    pub fn new(driver: EnvelopeDriver, threaded: bool) -> std::io::Result<Self> {
+    /// `threaded`: build on a worker thread (free-running). `plant` is the plant at the
+    /// driver's start condition.
+    pub fn new(driver: EnvelopeDriver, plant: &DiscretePlant, threaded: bool) -> std::io::Result<Self> {
         let worker = if threaded { Some(spawn_worker(driver.builder.clone())?) } else { None };
         let mut rt = EnvelopeRt {
             driver,
@@ -135,19 +144,33 @@ impl EnvelopeRt {
             status: FlightStatusRt::default(),
             scratch: [0.0; MAX_SURFACES],
             last_update_ns: 0,
+            start_plant: plant.clone(),
+            stale_builds: 0,
         };
         rt.refresh_status();
         Ok(rt)
     }
 
-    /// Before the step from sim time `t_s`: move the condition, update the model when due
-    /// (see the module doc), set the totals' trim. `timer` measures an inline build (ns).
-    pub fn before_step(&mut self, t_s: f64, dt_s: f64, plant: &mut DiscretePlant, timer: &dyn Fn() -> u64) {
+    /// Before the step from sim time `t_s`: move the condition, update the model (and the
+    /// turbulence filters of `gust`) when due (see the module doc), set the totals' trim and the
+    /// gusts' airspeed. `timer` measures an inline build (ns).
+    pub fn before_step(
+        &mut self,
+        t_s: f64,
+        dt_s: f64,
+        plant: &mut DiscretePlant,
+        mut gust: Option<&mut GustInput>,
+        timer: &dyn Fn() -> u64,
+    ) {
+        let tuner = gust.as_deref().and_then(GustInput::turbulence_tuner);
         match &self.worker {
             None => {
                 let t0 = timer();
-                if let Some(old) = self.driver.step_boundary(t_s, dt_s, plant) {
-                    drop(old);
+                if let Some(u) = self.driver.step_boundary(t_s, dt_s, plant, tuner.as_ref()) {
+                    if let (Some(g), Some(f)) = (gust.as_deref_mut(), &u.turbulence) {
+                        g.adopt_turbulence(f);
+                    }
+                    drop(u);
                     self.last_update_ns = timer().saturating_sub(t0);
                     self.refresh_status();
                 } else if self.driver.refused.is_some() && self.status.held.is_empty() {
@@ -157,11 +180,20 @@ impl EnvelopeRt {
             Some(w) => {
                 let mut refresh = false;
                 match w.done.try_recv() {
+                    Ok((r, _)) if self.stale_builds > 0 => {
+                        self.stale_builds -= 1;
+                        if let Ok(u) = r {
+                            let _ = w.graveyard.try_send(u.plant);
+                        }
+                    }
                     Ok((Ok(mut u), ns)) => {
                         match plant.adopt(&mut u.plant) {
                             Ok(()) => {
                                 if let Some((idx, m)) = &u.rigid_change {
                                     plant.transform_states(idx, m);
+                                }
+                                if let (Some(g), Some(f)) = (gust.as_deref_mut(), &u.turbulence) {
+                                    g.adopt_turbulence(f);
                                 }
                                 self.driver.taken_over(&mut u);
                                 self.last_update_ns = ns;
@@ -178,7 +210,7 @@ impl EnvelopeRt {
                     Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => {}
                 }
                 if let Some(c) = self.driver.advance(t_s, dt_s) {
-                    if w.requests.try_send((c, self.driver.request())).is_err() {
+                    if w.requests.try_send((c, self.driver.request(), tuner)).is_err() {
                         self.driver.failed("the model builder is not running".into());
                         refresh = true;
                     }
@@ -194,6 +226,9 @@ impl EnvelopeRt {
             let nc = plant.n_inputs().min(MAX_SURFACES);
             let (a0, t0) = self.driver.builder.family.trim.attitude_into(c.q_pa, &mut self.scratch[..nc]);
             plant.set_total_trim(c.v_m_s, a0, t0);
+            if let Some(g) = gust {
+                g.set_airspeed(t_s, c.v_m_s);
+            }
             let s = &mut self.status;
             s.v_m_s = c.v_m_s;
             s.rho_kg_m3 = c.rho_kg_m3;
@@ -204,6 +239,22 @@ impl EnvelopeRt {
             s.theta0_rad = t0;
             s.moving = self.driver.is_moving();
         }
+    }
+
+    /// Reset to trim: the start condition's plant back in place of `plant` (its state is then
+    /// reset by the caller), the driver at the start (a schedule flies again from t = 0). A build
+    /// still running on the worker is dropped when it arrives. Allocates (a copy of the start
+    /// plant).
+    pub fn reset(&mut self, plant: &mut DiscretePlant) {
+        if self.driver.pending() {
+            self.stale_builds += 1;
+        }
+        if self.driver.updates > 0 {
+            *plant = self.start_plant.clone();
+        }
+        self.driver.reset();
+        self.status = FlightStatusRt::default();
+        self.refresh_status();
     }
 
     fn refresh_status(&mut self) {
@@ -250,7 +301,7 @@ impl EnvelopeRt {
 
     /// Warnings not printed yet (each once); allocates only when there is one.
     pub fn take_warnings(&mut self) -> Vec<String> {
-        std::mem::take(&mut self.driver.new_warnings)
+        self.driver.take_new_warnings()
     }
 }
 

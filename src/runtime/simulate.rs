@@ -90,7 +90,7 @@ pub fn simulate_flying(
         // A moving flight condition first: the trim the inputs are relative to is the one now.
         if let Some(e) = envelope.as_deref_mut() {
             let dt_s = plant.dt_s();
-            e.before_step(k as f64 * dt_s, dt_s, plant, &|| 0);
+            e.before_step(k as f64 * dt_s, dt_s, plant, gust.as_deref_mut(), &|| 0);
             for w in e.take_warnings() {
                 eprintln!("aeroplant simulate: warning: {w}");
             }

@@ -184,7 +184,7 @@ fn nothing_published_jumps_at_a_model_update() {
     let mut swaps = 0;
     for k in 0..STEPS {
         let before = env.status().model_updates;
-        env.before_step(k as f64 * DT, DT, &mut p, &|| 0);
+        env.before_step(k as f64 * DT, DT, &mut p, None, &|| 0);
         let swapped = env.status().model_updates != before;
         p.step(&trim, &mut y);
         // the ramp only (t ≥ 0.2 s), where the trim moves every step
@@ -334,4 +334,154 @@ fn the_envelope_model_flutters_where_pk_says() {
     let pk = pk_flutter_speed();
     eprintln!("envelope model: flutter at {ss:.3} m/s; p-k {pk:.3} m/s ({:.3} %)", 100.0 * (ss - pk) / pk);
     assert!((ss - pk).abs() / pk < 0.005, "{ss} vs {pk}");
+
+    // The stability policy along the way: past the crossing the model is refused, naming the
+    // root, unless allow_unstable; then taking it over warns once for that root.
+    let model = &built.result.assembled.model;
+    let plant = DiscretePlant::new(model, &acts(), PlantOptions::new(DT)).unwrap();
+    let start = aeroplant::envelope::driver::start_condition(model);
+    let mut driver = aeroplant::envelope::EnvelopeDriver::new(Arc::new(built.family.clone()), &plant, start).unwrap();
+    let past = |v: f64| PointSpec { v_m_s: v, air: Air::Case }.resolve(&loaded.case.flight).unwrap();
+    let e = driver.builder.build(&past(ss + 1.0), &start, None).unwrap_err();
+    assert!(e.contains("elastic:") && e.contains("allow_unstable"), "{e}");
+    driver.builder.opts.allow_unstable = true;
+    let mut crossed = 0;
+    for v in [ss + 1.0, ss + 1.5] {
+        let mut u = driver.builder.build(&past(v), driver.model_condition(), None).unwrap();
+        driver.taken_over(&mut u);
+        crossed +=
+            driver.take_new_warnings().iter().filter(|w| w.contains("now open-loop unstable in elastic:")).count();
+    }
+    assert_eq!(crossed, 1, "one warning on crossing, not one per model");
+}
+
+/// Turbulence and a discrete gust along a schedule: the turbulence is retuned at every model
+/// update (the filters of the new V, and of the new height for MIL-F-8785C intensities by
+/// altitude) and a seeded run stays bit-identical; the gust is met over its length in distance.
+#[test]
+fn turbulence_and_gusts_follow_the_condition_and_stay_seeded() {
+    use aeroplant::disturbance::milspec::milspec_turbulence;
+    use aeroplant::disturbance::{DisturbanceConfig, TurbulenceLevel, TurbulenceModel};
+    use aeroplant::plant::GustInput;
+    let s = setup();
+    let cfg: DisturbanceConfig = toml::from_str(
+        "[turbulence]\nmodel = \"dryden\"\nlevel = \"moderate\"\naltitude_m = 300\nseed = 3\n\
+         [[gust]]\nkind = \"1-cos\"\ngradient_m = 20\namplitude_m_s = 1.5\nstart_s = 0.6\n",
+    )
+    .unwrap();
+    let run = || {
+        let mut p = plant(&s);
+        let mut env = envelope(&s, &p, false);
+        let d = cfg.build(p.combined().airspeed_m_s, DT).unwrap();
+        let mut g = GustInput::new(d, p.gusts(), DT).unwrap();
+        let sim = simulate_flying(&mut p, Inputs::Rows(&[]), STEPS, Some(&mut g), Some(&mut env)).unwrap();
+        (sim, g, env.status())
+    };
+    let (a, g, st) = run();
+    let (b, _, _) = run();
+    assert_eq!(a, b, "a seeded run through a schedule is bit-identical");
+    assert!(st.model_updates >= 6, "{} updates", st.model_updates);
+    let spec = g.turbulence_tuner().unwrap().spec;
+    assert_eq!(spec.airspeed_m_s, 53.0, "the filters are those of the model's V");
+    let there = milspec_turbulence(TurbulenceModel::Dryden, TurbulenceLevel::Moderate, 600.0).unwrap();
+    // The start's height is the ISA altitude of the case's density (0 m to rounding).
+    let near = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b;
+    for (a, b) in [
+        (spec.sigma_m_s.u, there.sigma_m_s.u),
+        (spec.sigma_m_s.w, there.sigma_m_s.w),
+        (spec.scale_length_m.u, there.scale_length_m.u),
+        (spec.scale_length_m.w, there.scale_length_m.w),
+    ] {
+        assert!(near(a, b), "σ and L at 300 m above the start height: {a} vs {b}");
+    }
+    let start = milspec_turbulence(TurbulenceModel::Dryden, TurbulenceLevel::Moderate, 300.0).unwrap();
+    assert!(!near(start.scale_length_m.w, there.scale_length_m.w), "the height matters here");
+    // The gust angle output moved: turbulence and the gust reach the plant.
+    let wg = a.rows[0].y.len() - 2;
+    assert!(a.rows.iter().map(|r| r.y[wg].abs()).fold(0.0, f64::max) > 1e-3);
+}
+
+/// The same schedule, through seeded turbulence, over zenoh and over iceoryx2 (one lockstep
+/// daemon, a reset before each run: the start condition's model comes back) and offline
+/// (`aeroplant simulate` of the daemon's artifact with the same config): the daemon's recording
+/// of both runs and the offline recording are the same text (shortest round-trip floats, so
+/// the same bits).
+#[test]
+fn a_schedule_records_the_same_bits_over_zenoh_iceoryx2_and_offline() {
+    use crate::harness::{
+        daemon, daemon_args, fixture, iox2_client, remove_global_mgmt, stop_daemon, zenoh_client, Names,
+    };
+    use aeroplant_proto::client::{PlantClient, Transport};
+    use aeroplant_proto::Control;
+    use std::time::Duration;
+    const N: u64 = 400;
+    let n = Names::new("env_rec");
+    let dir = std::env::temp_dir().join(format!("aeroplant-it-{}", n.plant_id));
+    std::fs::create_dir_all(&dir).unwrap();
+    let flight = "\n[schedule]\nt_s = [0.0, 0.05, 0.35]\nV_m_s = [50.0, 50.0, 52.0]\naltitude_m = [0.0, 0.0, 150.0]\n\
+                  \n[turbulence]\nmodel = \"dryden\"\nlevel = \"moderate\"\naltitude_m = 300\nseed = 5\n";
+    let base = std::fs::read_to_string(fixture("plant.toml")).unwrap() + flight;
+    let (daemon_cfg, offline_cfg) = (dir.join("daemon.toml"), dir.join("offline.toml"));
+    let recording = dir.join("daemon.csv");
+    std::fs::write(&daemon_cfg, format!("{base}\n[recording]\ncsv = {:?}\n", recording.to_str().unwrap())).unwrap();
+    std::fs::write(&offline_cfg, &base).unwrap();
+    let mut args = daemon_args(&n, "lockstep");
+    args[1] = daemon_cfg.to_str().unwrap().to_string();
+    let mut d = daemon(&n.plant_id, &args, Duration::from_secs(600));
+    let ready = d.wait_line("aeroplant: ready", Duration::from_secs(300));
+    let model = ready.rsplit_once(" model=").expect("model= in the ready line").1.trim().to_string();
+    fn run<T: Transport>(c: &mut PlantClient<T>) {
+        c.reset_and_wait().expect("reset");
+        let r = c.control(&Control::Step { steps: N }).expect("step");
+        assert!(r.ok, "{}", r.reason);
+        c.wait_state(|s| s.step_index == N, Duration::from_secs(120)).expect("the last step's state");
+    }
+    run(&mut zenoh_client(&n));
+    run(&mut iox2_client(&n));
+    let _ = stop_daemon(d, libc::SIGINT);
+    remove_global_mgmt(&n.prefix);
+
+    let offline = dir.join("offline.csv");
+    let model_path = if std::path::Path::new(&model).is_absolute() { model.into() } else { root().join(&model) };
+    let out = Command::new(env!("CARGO_BIN_EXE_aeroplant"))
+        .args(["simulate", model_path.to_str().unwrap(), "--config", offline_cfg.to_str().unwrap()])
+        .args(["--duration", &format!("{}", N as f64 * 1e-3), "-o", offline.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "simulate: {}", String::from_utf8_lossy(&out.stderr));
+
+    // The daemon's rows by epoch (a step index that does not increase starts one).
+    let text = std::fs::read_to_string(&recording).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let mut epochs: Vec<Vec<&str>> = Vec::new();
+    let mut last: Option<u64> = None;
+    for l in lines {
+        let step: u64 = l.split(',').next().unwrap().parse().unwrap();
+        if last.is_none_or(|p| step <= p) {
+            epochs.push(Vec::new());
+        }
+        last = Some(step);
+        epochs.last_mut().unwrap().push(l);
+    }
+    let sim_text = std::fs::read_to_string(&offline).unwrap();
+    let mut sim_lines = sim_text.lines();
+    assert_eq!(sim_lines.next().unwrap(), header, "the same columns");
+    let sim: Vec<&str> = sim_lines.collect();
+    let full: Vec<&Vec<&str>> = epochs.iter().filter(|e| e.len() as u64 >= N).collect();
+    assert_eq!(full.len(), 2, "one full run over each transport ({} epochs)", epochs.len());
+    for (name, e) in ["zenoh", "iceoryx2"].iter().zip(&full) {
+        let first_step = |l: &str| l.split(',').next().unwrap().parse::<u64>().unwrap();
+        let offset = sim.iter().position(|l| first_step(l) == first_step(e[0])).expect("a common step");
+        let common = (sim.len() - offset).min(e.len());
+        assert!(common as u64 >= N, "{common} common rows");
+        for k in 0..common {
+            assert_eq!(e[k], sim[offset + k], "{name} run vs offline, row {k}");
+        }
+    }
+    // The schedule moved the plant: the total airspeed at the end is the schedule's.
+    let v_col = header.split(',').position(|h| h.starts_with("total_V_m_s ")).expect("a V total column");
+    let v_end: f64 = sim.last().unwrap().split(',').nth(v_col).unwrap().parse().unwrap();
+    assert!((v_end - 52.0).abs() < 0.5, "V at the end {v_end}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
