@@ -112,7 +112,7 @@ pub struct RunArgs {
 }
 
 /// Where the source tree is (config/, target/).
-fn source_dir() -> PathBuf {
+pub(crate) fn source_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 

@@ -148,3 +148,30 @@ pub const ENVELOPE_RATE_ALTITUDE_M_S: f64 = 10.16;
 /// Density change rate of a move given by ρ, per second, relative (≈ the 10 m/s climb at sea
 /// level).
 pub const ENVELOPE_RATE_RHO_REL_S: f64 = 0.001;
+
+// The autopilot bridges (`aeroplant px4`, `aeroplant ardupilot`).
+
+/// PX4's `simulator_mavlink` connects to this TCP port (instance 0).
+pub const PX4_PORT: u16 = 4560;
+/// PX4's autopilot step in lockstep, µs: 250 Hz, PX4's own rate for its simulated IMU.
+pub const PX4_STEP_US: u64 = 4000;
+/// A HIL_GPS every this many autopilot steps (10 Hz at 250 Hz): a typical receiver rate.
+pub const PX4_GPS_EVERY: u64 = 25;
+/// ArduPilot's SITL JSON backend sends its servo packets to this UDP port.
+pub const ARDUPILOT_PORT: u16 = 9002;
+/// ArduPilot's physics rate (SIM_RATE_HZ in config/sitl/male-uav.ardupilot.parm): 250 Hz, a
+/// whole number of steps of the 1 kHz plant and ArduPlane's usual main-loop rate.
+pub const ARDUPILOT_FRAME_RATE_HZ: u16 = 250;
+/// How long a bridge waits for the autopilot's next message before it stops stepping, s: long
+/// enough for an autopilot's start-up (parameter loading, EKF alignment), short enough that a
+/// killed autopilot ends the run.
+pub const SITL_IDLE_TIMEOUT_S: f64 = 30.0;
+/// Validity of the linear model about trim (the bridges warn once beyond): |Δα| ≤ 5°, the
+/// range in which lift is linear in α for a clean wing at this Reynolds number.
+pub const SITL_VALID_ALPHA_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
+/// |β| ≤ 5°: the side force and yawing moment stay linear in β.
+pub const SITL_VALID_BETA_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
+/// |φ| ≤ 30°: the model's gravity terms are linearised in φ (sin φ ≈ φ to 5 %).
+pub const SITL_VALID_PHI_RAD: f64 = std::f64::consts::FRAC_PI_6;
+/// |ΔV|/V0 ≤ 10 %: the aerodynamics are those of the trim speed (q and k scale with V).
+pub const SITL_VALID_DV_REL: f64 = 0.10;

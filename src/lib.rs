@@ -11,6 +11,8 @@
 
 pub mod analysis;
 pub mod artifact;
+#[cfg(feature = "transports")]
+pub mod autopilot;
 pub mod axes;
 pub mod bench_util;
 #[cfg(feature = "transports")]

@@ -145,6 +145,12 @@ enum Command {
     /// Live view: a Foxglove WebSocket server following a running plant over zenoh (states,
     /// sensors, surfaces, command, flags, Status, Info; the recordings' channels).
     Foxglove(aeroplant::bridge::args::FoxgloveArgs),
+    /// PX4 in the loop: the simulator end of PX4's simulator_mavlink interface (TCP 4560,
+    /// MAVLink 2, lockstep), flying a running lockstep plant.
+    Px4(aeroplant::autopilot::args::Px4Args),
+    /// ArduPilot in the loop: the physics backend of ArduPilot's SITL JSON interface (UDP 9002,
+    /// lockstep), flying a running lockstep plant.
+    Ardupilot(aeroplant::autopilot::args::ArduPilotArgs),
 }
 
 fn bundled_case() -> PathBuf {
@@ -264,6 +270,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Dlm(args) => emit(&aeroplant::cli::dlm::run(&args)?)?,
         Command::Run(args) => aeroplant::daemon::run_cli(&args)?,
         Command::Foxglove(args) => aeroplant::bridge::args::run_cli(&args)?,
+        Command::Px4(args) => aeroplant::autopilot::args::run_px4(&args)?,
+        Command::Ardupilot(args) => aeroplant::autopilot::args::run_ardupilot(&args)?,
     }
     Ok(())
 }

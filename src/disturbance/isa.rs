@@ -1,7 +1,7 @@
 //! The ICAO Standard Atmosphere (ISO 2533) for the troposphere and the lower stratosphere, 0 to
 //! 20 000 m geopotential altitude: density ratio σ = ρ/ρ₀ (the CS-25.341(a) design gusts are
 //! equivalent airspeeds), density, temperature and speed of sound (a flight condition given by
-//! altitude: ρ and Mach = V/a).
+//! altitude: ρ and Mach = V/a), and the static pressure p = ρ R T (a barometer).
 //!
 //! Troposphere (h ≤ 11 000 m): T = T₀ − L h, σ = (T/T₀)^(g₀/(R L) − 1).
 //! Lower stratosphere (11 000 m < h ≤ 20 000 m): T = 216.65 K, σ = σ₁₁ exp(−g₀ (h − 11 000)/(R T)).
@@ -43,6 +43,11 @@ pub fn isa_density_kg_m3(altitude_m: f64) -> Result<f64, DisturbanceError> {
     Ok(ISA_RHO0_KG_M3 * isa_density_ratio(altitude_m)?)
 }
 
+/// ISA static pressure p = ρ R T at `altitude_m`, Pa (101 325 Pa at sea level).
+pub fn isa_pressure_pa(altitude_m: f64) -> Result<f64, DisturbanceError> {
+    Ok(isa_density_kg_m3(altitude_m)? * R_J_KG_K * isa_temperature_k(altitude_m)?)
+}
+
 /// The ISA altitude of density `rho_kg_m3` (bisection to 1e-9 m; None outside 0 to 20 000 m).
 pub fn isa_altitude_for_density_m(rho_kg_m3: f64) -> Option<f64> {
     let f = |h: f64| isa_density_kg_m3(h).unwrap_or(f64::NAN);
@@ -79,6 +84,15 @@ mod tests {
 
     /// ISA table values of σ (ISO 2533): 0.74214 at 3000 m, 0.29708 at 11 000 m, 0.07187 at
     /// 20 000 m; the table gives 5 digits, hence the 1e-5 tolerance.
+    /// p = ρ R T against the ISA tables: 101 325 Pa at sea level, 22 632 Pa at the tropopause
+    /// (ISO 2533, to the table's 5 digits).
+    #[test]
+    fn pressure_is_the_standard_atmosphere() {
+        assert!((isa_pressure_pa(0.0).unwrap() - 101_325.0).abs() < 0.01);
+        assert!((isa_pressure_pa(11_000.0).unwrap() / 22_632.0 - 1.0).abs() < 5e-5);
+        assert!(isa_pressure_pa(-1.0).is_err());
+    }
+
     #[test]
     fn density_ratio_matches_the_isa_table() {
         assert_eq!(isa_density_ratio(0.0).unwrap(), 1.0);

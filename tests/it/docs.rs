@@ -218,7 +218,8 @@ fn command_rows(readme: &str) -> Vec<(String, String)> {
         .into_iter()
         .filter_map(|r| {
             let cmd = r[0].strip_prefix("`aeroplant ")?;
-            let name: String = cmd.chars().take_while(|c| c.is_ascii_lowercase() || *c == '-').collect();
+            let name: String =
+                cmd.chars().take_while(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || *c == '-').collect();
             Some((name, r.join(" | ")))
         })
         .collect()
@@ -435,7 +436,8 @@ fn source_args(src: &str) -> Vec<SourceArg> {
 
 /// The sources of the commands' arguments.
 fn argument_sources() -> Vec<SourceArg> {
-    let mut files = vec!["src/main.rs".to_string(), "src/daemon.rs".to_string(), "src/bridge/args.rs".to_string()];
+    let mut files =
+        ["src/main.rs", "src/daemon.rs", "src/bridge/args.rs", "src/autopilot/args.rs"].map(String::from).to_vec();
     let mut cli: Vec<String> =
         entries(&root().join("src/cli"), false).into_iter().map(|f| format!("src/cli/{f}")).collect();
     files.append(&mut cli);

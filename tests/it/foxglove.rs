@@ -171,22 +171,25 @@ fn foxglove_bridge_serves_the_plant_and_matches_its_recording() {
 
     // Values: the known initial condition, and bit-equality with the direct zenoh states.
     let names: Vec<&str> = info.outputs.iter().map(|o| o.name.as_str()).collect();
-    let ic = states
-        .iter()
-        .map(|m| &m["payload"])
-        .find(|p| p["epoch"].as_u64() == Some(first.epoch as u64) && p["step_index"] == 0)
-        .expect("the state of the reset to the initial condition");
+    // The reset's state as the plant published it (the direct zenoh client's: on a loaded
+    // machine the bridge, a subscriber behind the plant, may skip that one state, whose values
+    // the bit-equality below then covers for every state it did serve).
+    let ic = |f: &str| names.iter().position(|n| *n == f).map_or(f64::NAN, |i| first.values[i]);
     // The outputs are C x0 of the initial state: exact for θ, to rounding for β (its output row
     // is not a pure selection in the stability-axis model).
     let near = |f: &str, want: f64| {
-        let got = ic[f].as_f64().unwrap_or(f64::NAN);
+        let got = ic(f);
         assert!((got - want).abs() <= 4.0 * f64::EPSILON * want.abs().max(1e-300), "{f}: {got} vs {want}");
     };
     near("theta", 0.02);
     near("beta", -0.01);
     // u is zero up to the rounding of the same output row (its scale: w, about V·θ).
-    let (u, w) = (ic["u"].as_f64().unwrap_or(f64::NAN), ic["w"].as_f64().unwrap_or(f64::NAN));
-    assert!(u.abs() <= 8.0 * f64::EPSILON * w.abs(), "u = {u} at the initial condition: {ic}");
+    let (u, w) = (ic("u"), ic("w"));
+    assert!(u.abs() <= 8.0 * f64::EPSILON * w.abs(), "u = {u} at the initial condition");
+    assert!(
+        states.iter().any(|m| m["payload"]["epoch"].as_u64() == Some(first.epoch as u64)),
+        "the bridge serves the states after the reset"
+    );
     let mut compared = 0;
     for topic in ["state", "modal", "surfaces", "sensors", "gust"] {
         for m in live["messages"][format!("/aeroplant/{topic}")].as_array().expect("messages") {

@@ -6,6 +6,7 @@
 //!
 //! Run one group with a filter, e.g. `cargo test --test it reliability::`.
 
+mod autopilot;
 mod bad_aero;
 mod bad_cases;
 mod bad_inputs;
