@@ -679,13 +679,7 @@ pub fn state_space_sweep(
         let trim = trim_law.at(fc.q());
         fc.alpha0_rad = trim.alpha0_rad;
         fc.theta0_rad = trim.theta0_rad;
-        let d = case.derivatives.clone().map(|mut d| {
-            if let Some(cl) = trim.cl0 {
-                d.cl0 = cl;
-            }
-            d.cd0 = trim.cd0;
-            d
-        });
+        let d = trim.derivatives(case.derivatives.as_ref());
         let res = aeroelastic::finish_with(case, prep, &fc, d.as_ref())?;
         let asm = &res.assembled;
         let a = &asm.model.a;

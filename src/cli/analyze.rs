@@ -68,7 +68,7 @@ pub fn analyze_json(case_dir: &Path, args: &ModelArgs) -> Result<Value> {
                 "mach_tables": a.mach_tables,
                 "warnings": a.warnings,
             });
-            (a.flight.clone(), built.family.derivatives_at(&a.trim))
+            (a.flight.clone(), a.trim.derivatives(built.family.case.derivatives.as_ref()))
         }
         None => (case.flight.clone(), case.derivatives.clone()),
     };

@@ -362,7 +362,8 @@ impl EnvelopeDriver {
                         let rate = m.rate_rho_rel_s.unwrap_or(crate::defaults::ENVELOPE_RATE_RHO_REL_S);
                         Air::RhoKgM3(approach(r, rt, rate * rt * dt_s))
                     }
-                    (now, Air::Case) => now,
+                    // A target at the case's density, or in the other terms than now (set_move
+                    // converts the air to the target's terms): the air stays.
                     (now, _) => now,
                 };
                 self.now = PointSpec { v_m_s: v, air };

@@ -227,23 +227,12 @@ impl ModelFamily {
         }
     }
 
-    /// The derivatives at `trim` (CL0 and CD0 of the trim; the others are the case's).
-    pub fn derivatives_at(&self, trim: &Trim) -> Option<Derivatives> {
-        self.case.derivatives.clone().map(|mut d| {
-            if let Some(cl) = trim.cl0 {
-                d.cl0 = cl;
-            }
-            d.cd0 = trim.cd0;
-            d
-        })
-    }
-
     /// The model at condition `c` (see the module doc).
     pub fn at(&self, c: &Condition) -> Result<AtPoint, EnvelopeError> {
         let (aero_fit, mach_tables, mach_warn) = self.aero_at(c.mach)?;
         let trim = self.trim.at(c.q_pa);
         let flight = self.flight_condition(c, &trim);
-        let d = self.derivatives_at(&trim);
+        let d = trim.derivatives(self.case.derivatives.as_ref());
         let case = self.case.to_case();
         let parts = Parts {
             scenario: self.scenario,

@@ -72,6 +72,19 @@ pub struct Trim {
     pub delta_rad: Vec<f64>,
 }
 
+impl Trim {
+    /// The case's derivatives at this trim: CL0 and CD0 of the trim, the others the case's.
+    pub fn derivatives(&self, case: Option<&Derivatives>) -> Option<Derivatives> {
+        case.cloned().map(|mut d| {
+            if let Some(cl) = self.cl0 {
+                d.cl0 = cl;
+            }
+            d.cd0 = self.cd0;
+            d
+        })
+    }
+}
+
 /// Orthonormal basis of the null space of `l` (rows × n), by the eigenvectors of lᵀl whose
 /// eigenvalue is below 1e-12 of the largest (or all of them when l is zero).
 fn null_space(l: &DMatrix<f64>) -> DMatrix<f64> {

@@ -41,7 +41,7 @@ fn plant(n: &Names, turbulence: bool) -> (Proc, std::path::PathBuf) {
 fn bridge(which: &str, n: &Names, port: u16, extra: &[&str]) -> Proc {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_aeroplant"));
     cmd.args([which, "--plant-id", &n.plant_id, "--transport", "iceoryx2", "--iox2-prefix", &n.prefix])
-        .args(["--port", &port.to_string(), "--idle-timeout-s", "20"])
+        .args(["--port", &port.to_string(), "--idle-timeout-s", "60"])
         .args(extra);
     let mut p = Proc::spawn(which, cmd, Duration::from_secs(600));
     p.wait_line(&format!("aeroplant {which}: ready"), Duration::from_secs(60));
@@ -78,6 +78,9 @@ fn plant_is_held(n: &Names) -> (u64, u64) {
 #[test]
 fn px4_mock_flies_a_minute_in_lockstep_and_a_killed_px4_stops_the_plant() {
     let n = Names::new("sitl_px4");
+    // The venv first: a bridge waits for its autopilot only --idle-timeout-s, and making the venv
+    // on a fresh clone (or waiting for another test that makes it) can take longer.
+    let _ = python();
     let (d, cfg) = plant(&n, true);
     let port = free_port(n.port + 1);
     let b = bridge("px4", &n, port, &["--duration-s", &SECONDS.to_string(), "--seed", "3"]);
@@ -116,6 +119,9 @@ fn px4_mock_flies_a_minute_in_lockstep_and_a_killed_px4_stops_the_plant() {
 #[test]
 fn ardupilot_mock_flies_a_minute_in_lockstep_and_bad_packets_are_dropped() {
     let n = Names::new("sitl_ardupilot");
+    // The venv first: a bridge waits for its autopilot only --idle-timeout-s, and making the venv
+    // on a fresh clone (or waiting for another test that makes it) can take longer.
+    let _ = python();
     let (d, cfg) = plant(&n, true);
     let port = free_port(n.port + 1);
     let b = bridge("ardupilot", &n, port, &["--duration-s", &SECONDS.to_string()]);

@@ -184,3 +184,70 @@ pub fn peak_table_md(rows: &[PeakRow]) -> String {
     }
     s
 }
+
+/// Welch's estimate of a one-sided power spectral density: Hann window, segments of `seg`
+/// samples at 50 % overlap, each segment's DFT evaluated directly at the asked frequency (a
+/// rotating phasor, so any frequency, not only the FFT bins), averaged over the segments.
+#[derive(Debug, Clone)]
+pub struct Welch {
+    /// Sample interval, s.
+    pub dt: f64,
+    /// Segment length, samples.
+    pub seg: usize,
+    window: Vec<f64>,
+    power: f64,
+}
+
+impl Welch {
+    pub fn new(dt: f64, seg: usize) -> Self {
+        let window: Vec<f64> =
+            (0..seg).map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / seg as f64).cos()).collect();
+        let power = window.iter().map(|w| w * w).sum();
+        Self { dt, seg, window, power }
+    }
+
+    /// Frequency resolution of one segment, Hz (1 / segment duration).
+    pub fn resolution_hz(&self) -> f64 {
+        1.0 / (self.seg as f64 * self.dt)
+    }
+
+    /// Number of segments in `n` samples.
+    pub fn segments(&self, n: usize) -> usize {
+        if n < self.seg {
+            0
+        } else {
+            (n - self.seg) / (self.seg / 2) + 1
+        }
+    }
+
+    /// One-sided PSD of `x` at angular frequency `omega` (rad/s), per rad/s (units of x² s/rad).
+    pub fn at_rad_s(&self, x: &[f64], omega: f64) -> f64 {
+        let (c, s) = ((omega * self.dt).cos(), (omega * self.dt).sin());
+        let (mut total, mut segs, mut start) = (0.0, 0usize, 0usize);
+        while start + self.seg <= x.len() {
+            // Rotating phasor e^{−iωt}.
+            let (mut pr, mut pi) = (1.0, 0.0);
+            let (mut re, mut im) = (0.0, 0.0);
+            for (v, w) in x[start..start + self.seg].iter().zip(&self.window) {
+                let v = v * w;
+                re += v * pr;
+                im -= v * pi;
+                let npr = pr * c - pi * s;
+                pi = pr * s + pi * c;
+                pr = npr;
+            }
+            total += re * re + im * im;
+            segs += 1;
+            start += self.seg / 2;
+        }
+        if segs == 0 {
+            return f64::NAN;
+        }
+        total / segs as f64 * 2.0 * self.dt / (self.power * 2.0 * std::f64::consts::PI)
+    }
+
+    /// One-sided PSD of `x` at `f_hz`, per Hz (units of x²/Hz).
+    pub fn at_hz(&self, x: &[f64], f_hz: f64) -> f64 {
+        2.0 * std::f64::consts::PI * self.at_rad_s(x, 2.0 * std::f64::consts::PI * f_hz)
+    }
+}
