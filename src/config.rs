@@ -46,7 +46,7 @@ use crate::plant::actuator::{
 };
 use crate::plant::discrete::{DiscretePlant, PlantError, PlantOptions};
 use crate::runtime::{
-    Mode, OverrunPolicy, RealtimeSettings, RecorderSettings, RuntimeSettings, WaitStrategy, WatchdogPolicy,
+    Mode, OverrunPolicy, RealtimeSettings, RecorderSettings, RuntimeSettings, WaitParams, WaitStrategy, WatchdogPolicy,
     WatchdogSettings,
 };
 use crate::statespace::ContinuousModel;
@@ -595,29 +595,20 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantSpec, 
         raw.overrun_policy.as_deref().unwrap_or(d::OVERRUN_POLICY),
         &OverrunPolicy::ALL.map(|p| (p.as_str(), p)),
     )?;
-    let margin_us = |default_ns: u64| {
-        positive(&ctx, None, "spin_margin_us", raw.spin_margin_us.unwrap_or(default_ns as f64 * 1e-3))
+    // The file's slice and margin (each strategy's default where absent), checked whichever
+    // strategy is chosen.
+    let us = |v: f64| (v * 1e3).round() as u64;
+    let params = WaitParams {
+        slice_ns: raw.sleep_slice_us.map(|v| positive(&ctx, None, "sleep_slice_us", v).map(us)).transpose()?,
+        margin_ns: raw.spin_margin_us.map(|v| positive(&ctx, None, "spin_margin_us", v).map(us)).transpose()?,
     };
-    let slice_us = positive(
+    let wait = one_of(
         &ctx,
         None,
-        "sleep_slice_us",
-        raw.sleep_slice_us.unwrap_or(WaitStrategy::DEFAULT_SLICE_NS as f64 * 1e-3),
+        "wait",
+        raw.wait.as_deref().unwrap_or(d::WAIT),
+        &WaitStrategy::all(params).map(|w| (w.as_str(), w)),
     )?;
-    let us = |v: f64| (v * 1e3).round() as u64;
-    let strategies = [
-        ("sleep", WaitStrategy::Sleep),
-        ("sleep-spin", WaitStrategy::SleepSpin { margin_ns: us(margin_us(WaitStrategy::DEFAULT_MARGIN_NS)?) }),
-        ("slices", WaitStrategy::Slices { slice_ns: us(slice_us) }),
-        (
-            "slices-spin",
-            WaitStrategy::SlicesSpin {
-                slice_ns: us(slice_us),
-                margin_ns: us(margin_us(WaitStrategy::DEFAULT_SLICES_SPIN_MARGIN_NS)?),
-            },
-        ),
-    ];
-    let wait = one_of(&ctx, None, "wait", raw.wait.as_deref().unwrap_or(d::WAIT), &strategies)?;
     let state_decimation = match raw.state_decimation {
         None => d::STATE_DECIMATION,
         Some(d) if (1..=u32::MAX as i64).contains(&d) => d as u32,

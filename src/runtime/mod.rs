@@ -42,7 +42,7 @@ pub use io::{
     CommandSource, ControlOp, ControlReply, ControlRequest, ControlSource, Doorbell, IncomingCommand, OutgoingState,
     RuntimeStatus, StateSink, MAX_OUTPUTS, MAX_SURFACES,
 };
-pub use pacer::{OverrunPolicy, PaceResult, Pacer, Tick, WaitStrategy, HOST_STALL_GAP_NS};
+pub use pacer::{OverrunPolicy, PaceResult, Pacer, Tick, WaitParams, WaitStrategy, HOST_STALL_GAP_NS};
 pub use realtime::{apply_realtime, RealtimeReport, RealtimeSettings};
 pub use record::{start_recorder, RecordLayout, RecordProducer, RecordRow, RecorderHandle, RecorderSettings};
 pub use simulate::{simulate, Doublet, DoubletInputs, InputTable, Inputs, SimError, SimOutput};

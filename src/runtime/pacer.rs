@@ -75,19 +75,41 @@ impl WaitStrategy {
     }
 }
 
+/// The parameters a [`WaitStrategy`] is built with, ns; `None` takes the strategy's default
+/// ([`WaitStrategy::DEFAULT_SLICE_NS`], and the margin of the strategy that spins:
+/// [`WaitStrategy::DEFAULT_MARGIN_NS`] or [`WaitStrategy::DEFAULT_SLICES_SPIN_MARGIN_NS`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct WaitParams {
+    /// `sleep_slice_us` of the configuration, in ns.
+    pub slice_ns: Option<u64>,
+    /// `spin_margin_us` of the configuration, in ns.
+    pub margin_ns: Option<u64>,
+}
+
 impl WaitStrategy {
+    /// The one table of the strategies: every strategy built with `params` (the defaults where
+    /// `None`), in the order the configuration lists them; each one's name is [`as_str`](Self::as_str).
+    pub fn all(params: WaitParams) -> [Self; 4] {
+        let slice_ns = params.slice_ns.unwrap_or(Self::DEFAULT_SLICE_NS);
+        [
+            WaitStrategy::Sleep,
+            WaitStrategy::SleepSpin { margin_ns: params.margin_ns.unwrap_or(Self::DEFAULT_MARGIN_NS) },
+            WaitStrategy::Slices { slice_ns },
+            WaitStrategy::SlicesSpin {
+                slice_ns,
+                margin_ns: params.margin_ns.unwrap_or(Self::DEFAULT_SLICES_SPIN_MARGIN_NS),
+            },
+        ]
+    }
+
+    /// The strategy a configuration word names, built with `params`.
+    pub fn from_name_with(s: &str, params: WaitParams) -> Option<Self> {
+        Self::all(params).into_iter().find(|w| w.as_str() == s)
+    }
+
     /// The strategy a configuration word names, with the default slice and margins.
     pub fn from_name(s: &str) -> Option<Self> {
-        Some(match s {
-            "sleep" => WaitStrategy::Sleep,
-            "sleep-spin" => WaitStrategy::SleepSpin { margin_ns: Self::DEFAULT_MARGIN_NS },
-            "slices" => WaitStrategy::Slices { slice_ns: Self::DEFAULT_SLICE_NS },
-            "slices-spin" => WaitStrategy::SlicesSpin {
-                slice_ns: Self::DEFAULT_SLICE_NS,
-                margin_ns: Self::DEFAULT_SLICES_SPIN_MARGIN_NS,
-            },
-            _ => return None,
-        })
+        Self::from_name_with(s, WaitParams::default())
     }
 }
 
@@ -283,5 +305,35 @@ impl Pacer {
             }
         }
         PaceResult::Run(tick)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_strategy_table_names_each_strategy_once_with_its_defaults() {
+        let all = WaitStrategy::all(WaitParams::default());
+        let names: Vec<&str> = all.iter().map(|w| w.as_str()).collect();
+        assert_eq!(names, ["sleep", "sleep-spin", "slices", "slices-spin"]);
+        for w in all {
+            assert_eq!(WaitStrategy::from_name(w.as_str()), Some(w));
+        }
+        assert_eq!(WaitStrategy::from_name("spin"), None);
+        assert_eq!(
+            WaitStrategy::from_name("slices-spin"),
+            Some(WaitStrategy::SlicesSpin {
+                slice_ns: WaitStrategy::DEFAULT_SLICE_NS,
+                margin_ns: WaitStrategy::DEFAULT_SLICES_SPIN_MARGIN_NS
+            })
+        );
+        let p = WaitParams { slice_ns: Some(7_000), margin_ns: Some(3_000) };
+        assert_eq!(WaitStrategy::from_name_with("sleep-spin", p), Some(WaitStrategy::SleepSpin { margin_ns: 3_000 }));
+        assert_eq!(WaitStrategy::from_name_with("slices", p), Some(WaitStrategy::Slices { slice_ns: 7_000 }));
+        assert_eq!(
+            WaitStrategy::from_name_with("slices-spin", WaitParams { slice_ns: None, margin_ns: Some(3_000) }),
+            Some(WaitStrategy::SlicesSpin { slice_ns: WaitStrategy::DEFAULT_SLICE_NS, margin_ns: 3_000 })
+        );
     }
 }

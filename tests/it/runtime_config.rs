@@ -7,7 +7,7 @@ use aeroplant::config::{load_config, parse_config, parse_config_with, Overrides}
 use aeroplant::config::{BuildError, ZenohMode, DEFAULT_MLOCKALL, DEFAULT_SCHED_FIFO};
 use aeroplant::plant::synthetic::synthetic_aircraft;
 use aeroplant::plant::ActuatorDynamics;
-use aeroplant::runtime::{Mode, OverrunPolicy, WaitStrategy, WatchdogPolicy};
+use aeroplant::runtime::{Mode, OverrunPolicy, WaitParams, WaitStrategy, WatchdogPolicy};
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/plant").join(name)
@@ -164,6 +164,12 @@ fn more_validation_cases_inline() {
     assert!(err("rate_hz = 10
 wait = \"spin\"")
     .contains("plant.toml: wait: expected one of sleep | sleep-spin | slices"));
+    // The configuration offers exactly the pacer's table, and checks its parameters whichever
+    // strategy is chosen.
+    let names: Vec<&str> = WaitStrategy::all(WaitParams::default()).iter().map(|w| w.as_str()).collect();
+    assert!(err("rate_hz = 10\nwait = \"spin\"")
+        .contains(&format!("wait: expected one of {}, got \"spin\"", names.join(" | "))));
+    assert!(err("rate_hz = 10\nwait = \"sleep\"\nsleep_slice_us = -1").contains("sleep_slice_us: must be > 0"));
     assert!(err("rate_hz = 10
 spin_margin_us = 0")
     .contains("spin_margin_us: must be > 0"));
