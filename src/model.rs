@@ -1,13 +1,18 @@
 //! Validated case data: flight condition, reference values, mass properties, stability and
-//! control derivatives, mode and surface lists. Everything here has passed the checks of
-//! [`crate::io::case`]; downstream code may assume finite, positive, consistent values.
+//! control derivatives, mode and surface lists, and the matrices the case's files hold
+//! ([`CaseMatrices`]: structure, sensor shapes, tabulated aerodynamics). Everything here has
+//! passed the checks of [`crate::io`]; downstream code may assume finite, positive, consistent
+//! values.
 //!
 //! Units: any consistent system (SI in the bundled cases, ft-slug-s in textbook cases).
 //! Angles are radians.
 
 use std::path::PathBuf;
 
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
+
+use crate::rfa::GafTable;
 
 /// Trim flight condition (`[flight_condition]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -156,10 +161,11 @@ pub struct Case {
     pub surfaces: Vec<String>,
     /// True when the manifest had no modes/structure/aero sections.
     pub derivatives_only: bool,
-    /// Raw, not yet loaded structure and aero sections (used by the RFA path).
+    /// The `[structure]` and `[aero]` sections: where the matrices are (their contents:
+    /// [`CaseMatrices`], loaded with the case by [`crate::io::case::load`]).
     pub structure: Option<StructureSpec>,
     pub aero: Option<AeroSpec>,
-    /// `[[sensors]]` (mode shapes loaded by the RFA path).
+    /// `[[sensors]]` (their mode shapes: [`Structure::sensors`]).
     pub sensors: Vec<SensorSpec>,
     /// SHA-256 of the case's input files (manifest, derivatives, referenced matrices), hex.
     pub content_hash: String,
@@ -235,4 +241,57 @@ pub struct SensorSpec {
     pub matrix: String,
     /// Body axes from the c.g., m (informational: the matrix carries the geometry).
     pub position_body_m: Option<[f64; 3]>,
+}
+
+// ---------------------------------------------------------------------------------------------
+// The case's matrices (loaded by `crate::io::matrices`)
+// ---------------------------------------------------------------------------------------------
+
+/// Generalized structural matrices over the selected modes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Structure {
+    #[serde(with = "crate::statespace::rows")]
+    pub m: DMatrix<f64>,
+    #[serde(with = "crate::statespace::rows")]
+    pub c: DMatrix<f64>,
+    #[serde(with = "crate::statespace::rows")]
+    pub k: DMatrix<f64>,
+    /// Inertial coupling to the input channels (n × n_ch): the control surfaces, then zero
+    /// columns for the gust axes (a gust moves no mass).
+    #[serde(with = "crate::statespace::rows")]
+    pub m_c: DMatrix<f64>,
+    /// Sensor points: motion per modal coordinate over the same modes.
+    pub sensors: Vec<SensorShape>,
+}
+
+/// A sensor point's motion per modal coordinate: rows ux, uy, uz (m) and rx, ry, rz (rad), body
+/// axes, one column per mode (rigid columns: the exact rigid motion of the point about the c.g.).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SensorShape {
+    pub name: String,
+    /// 6 × n.
+    #[serde(with = "crate::statespace::rows")]
+    pub phs: DMatrix<f64>,
+}
+
+/// Tabulated aerodynamics of one Mach number, columns [modes | controls | gust axes], internal
+/// sign.
+#[derive(Debug, Clone)]
+pub struct MachTable {
+    pub label: String,
+    pub mach: f64,
+    pub table: GafTable,
+}
+
+/// Structure and aerodynamics of a case over all of its modes.
+#[derive(Debug, Clone)]
+pub struct CaseMatrices {
+    /// M, C, K, M_c over all modes (M_c over the surfaces only) and the sensor shapes.
+    pub structure: Structure,
+    /// The gust axes whose columns follow the controls in every Mach table.
+    pub gusts: Vec<crate::model::GustAxis>,
+    /// The primary Mach set first.
+    pub aero: Vec<MachTable>,
+    pub structure_file: PathBuf,
+    pub aero_file: PathBuf,
 }

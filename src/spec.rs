@@ -17,7 +17,6 @@ use thiserror::Error;
 use crate::analysis::gate::{self, GateReport, GateSettings};
 use crate::artifact::{ModelArtifact, Provenance};
 use crate::envelope::{AtPoint, MachAero, ModelFamily, PointSpec};
-use crate::io::case::load_case;
 use crate::model::Case;
 use crate::rfa::policy::{KWeights, PhysicsFit};
 use crate::rfa::{FitMethod, FitOptions, LagRule};
@@ -252,17 +251,11 @@ impl ModelOptions {
     }
 }
 
-/// A loaded case and, when it has structure and aero tables, its matrices.
-pub struct Loaded {
-    pub case: Case,
-    pub matrices: Option<CaseMatrices>,
-}
+pub use crate::io::case::Loaded;
 
+/// The complete case ([`crate::io::case::load`]).
 pub fn load(dir: &Path) -> Result<Loaded, SpecError> {
-    let case = load_case(dir)?;
-    let matrices =
-        if case.structure.is_some() && case.aero.is_some() { Some(aeroelastic::load_matrices(&case)?) } else { None };
-    Ok(Loaded { case, matrices })
+    Ok(crate::io::case::load(dir)?)
 }
 
 impl ModelSpec {

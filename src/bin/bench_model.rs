@@ -9,7 +9,8 @@ use std::path::Path;
 use std::time::Instant;
 
 use aeroplant::analysis;
-use aeroplant::io::case::load_case;
+use aeroplant::io::case::{load, Loaded};
+use aeroplant::io::matrices::load_matrices;
 use aeroplant::rfa::{self, FitOptions, GafTable, LagRule};
 use aeroplant::unified::aeroelastic::{self, AssemblyOptions, ElasticSelection};
 use aeroplant::unified::Scenario;
@@ -28,8 +29,8 @@ fn min_time<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 
 fn main() {
     let case_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/cases/male-uav");
-    let case = load_case(&case_dir).expect("male-uav case");
-    let mats = aeroelastic::load_matrices(&case).expect("matrices");
+    let Loaded { case, matrices } = load(&case_dir).expect("male-uav case");
+    let mats = matrices.expect("male-uav has structure and aero tables");
     // The structural and control columns (the gust columns are fitted after them, see below).
     let ncols = case.modes.len() + case.surfaces.len();
     let owned = GafTable {
@@ -138,7 +139,7 @@ fn step_cost(case_dir: &Path) {
             s.qhg_names.clear();
         }
     }
-    base.matrices = Some(aeroelastic::load_matrices(&base.case).expect("matrices"));
+    base.matrices = Some(load_matrices(&base.case).expect("matrices"));
     let plain = aeroplant::spec::build(&base, &spec).expect("build").result.assembled.model;
     let dt = 1e-3;
     // The built-in spec at 1/dt (the `simulate --rate --allow-unstable` override path).

@@ -1,4 +1,5 @@
-//! Case directories: `manifest.toml` (+ `derivatives.toml`) → validated [`Case`].
+//! Case directories: `manifest.toml` (+ `derivatives.toml`) → validated [`Case`], and the
+//! complete case ([`load`]: the case with the matrices its files hold, [`super::matrices`]).
 //!
 //! Two stages, as in ripgrep's argument handling: the TOML is first parsed into raw structs
 //! with `deny_unknown_fields` (descriptive strings such as `description`, `trim`, `units`,
@@ -16,9 +17,11 @@ use serde::Deserialize;
 use sha2::{Digest, Sha256};
 use thiserror::Error;
 
+use super::matrices::{load_matrices, MatrixError};
 use crate::conventions::AeroSign;
 use crate::model::{
-    Case, ControlDerivatives, Derivatives, FlightCondition, MassProps, Mode, ModeKind, Reference, RIGID_MODE_NAMES,
+    Case, CaseMatrices, ControlDerivatives, Derivatives, FlightCondition, MassProps, Mode, ModeKind, Reference,
+    RIGID_MODE_NAMES,
 };
 
 /// A case-loading error. `Display` is one line naming the file and the offending key.
@@ -40,6 +43,9 @@ pub enum CaseError {
         key: String,
         message: String,
     },
+    /// A matrix the case names (OP4 file, shape, values).
+    #[error(transparent)]
+    Matrices(#[from] MatrixError),
 }
 
 impl CaseError {
@@ -385,7 +391,24 @@ impl Check<'_> {
     }
 }
 
-/// Load and validate a case directory (`manifest.toml`, optional `derivatives.toml`). The
+/// A complete case: the validated manifest and, when it has `[structure]` and `[aero]`, the
+/// matrices they name.
+pub struct Loaded {
+    pub case: Case,
+    pub matrices: Option<CaseMatrices>,
+}
+
+/// Load a case directory completely: [`load_case`], then, for a case with `[structure]` and
+/// `[aero]`, its matrices ([`load_matrices`]).
+pub fn load(dir: &Path) -> Result<Loaded, CaseError> {
+    let case = load_case(dir)?;
+    let matrices = if case.structure.is_some() && case.aero.is_some() { Some(load_matrices(&case)?) } else { None };
+    Ok(Loaded { case, matrices })
+}
+
+/// Load and validate a case directory (`manifest.toml`, optional `derivatives.toml`): the
+/// manifest stage of [`load`], for the uses that need no matrix (derivatives, flight condition,
+/// modes). The
 /// `[structure]` and `[aero]` files are read too (their bytes extend `content_hash`); one that
 /// cannot be read is an error naming the manifest and the key (`[structure] file`).
 pub fn load_case(dir: &Path) -> Result<Case, CaseError> {
@@ -1056,6 +1079,20 @@ mod tests {
     /// `Case` has no `PartialEq`: compare its serialization (every field).
     fn json(case: &Case) -> serde_json::Value {
         serde_json::to_value(case).unwrap()
+    }
+
+    #[test]
+    fn load_returns_the_complete_case() {
+        let l = load(&fixture("config/cases/male-uav")).unwrap();
+        let m = l.matrices.expect("male-uav has structure and aero tables");
+        let n = l.case.modes.len();
+        assert_eq!((m.structure.m.shape(), m.structure.k.shape()), ((n, n), (n, n)));
+        assert_eq!(m.structure.sensors.len(), l.case.sensors.len());
+        assert_eq!(m.aero.len(), l.case.aero.as_ref().unwrap().sets.len());
+        assert_eq!(m.structure_file, l.case.structure.as_ref().unwrap().file);
+        // A derivatives-only case names no matrix.
+        let l = load(&fixture("tests/fixtures/cases/navion")).unwrap();
+        assert!(l.case.derivatives_only && l.matrices.is_none());
     }
 
     /// `parse_case` on the files' texts gives what `load_case` gives on the directory.

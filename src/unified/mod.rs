@@ -29,6 +29,7 @@ use thiserror::Error;
 
 use crate::axes::{self, LatVar, LongVar};
 use crate::model::{Case, ModeKind};
+pub use crate::model::{SensorShape, Structure};
 use crate::statespace::{ContinuousModel, Signal, Trim};
 
 /// The scenarios of the paper's Table 1.
@@ -66,33 +67,6 @@ impl Scenario {
     pub fn has_elastic(self) -> bool {
         matches!(self, Scenario::QuasiSteadyAeroelastic | Scenario::Aeroelastic)
     }
-}
-
-/// Generalized structural matrices over the selected modes.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Structure {
-    #[serde(with = "crate::statespace::rows")]
-    pub m: DMatrix<f64>,
-    #[serde(with = "crate::statespace::rows")]
-    pub c: DMatrix<f64>,
-    #[serde(with = "crate::statespace::rows")]
-    pub k: DMatrix<f64>,
-    /// Inertial coupling to the input channels (n × n_ch): the control surfaces, then zero
-    /// columns for the gust axes (a gust moves no mass).
-    #[serde(with = "crate::statespace::rows")]
-    pub m_c: DMatrix<f64>,
-    /// Sensor points: motion per modal coordinate over the same modes.
-    pub sensors: Vec<SensorShape>,
-}
-
-/// A sensor point's motion per modal coordinate: rows ux, uy, uz (m) and rx, ry, rz (rad), body
-/// axes, one column per mode (rigid columns: the exact rigid motion of the point about the c.g.).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SensorShape {
-    pub name: String,
-    /// 6 × n.
-    #[serde(with = "crate::statespace::rows")]
-    pub phs: DMatrix<f64>,
 }
 
 /// Aerodynamic matrices in RFA form, split into structural (ξ) and input-channel columns: the
