@@ -245,8 +245,10 @@ pub struct Info {
 /// One unstable open-loop root of the model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct UnstableModeInfo {
-    /// `spiral`, `dutch-roll`, `phugoid`, `short-period`, `longitudinal divergence`,
-    /// `elastic:<mode>` (only when allowed), `unnamed`.
+    /// The root's flight-mode name, as `aeroplant analyze` names roots: `spiral`, `dutch-roll`,
+    /// `roll`, `lateral-real-<i>`, `phugoid`, `short-period` (a real one numbered among several:
+    /// `short-period-1`, `phugoid-2`…), `elastic:<mode>` (only when allowed), `rigid:<mode>`,
+    /// `lag`, `unnamed`.
     pub name: String,
     /// Growth rate Re λ, 1/s.
     pub re_per_s: f64,

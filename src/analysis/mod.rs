@@ -19,7 +19,15 @@
 //!   column (|λ| near V/b times a lag root) and carry more lag-state energy than kinetic: when
 //!   no other root is the roll, the `lag` root with the largest roll-energy share whose kinetic
 //!   energy is lateral and roll-like is named `roll`.
-//! - Elastic: `elastic:<mode name>` of the mode with the largest energy.
+//! - Elastic: `elastic:<mode name>` of the mode with the largest energy (without the unit rigid
+//!   modes every mode is named so, rigid ones `rigid:<mode name>`).
+//! - A root that no state the namer reads carries (a model whose states are not named as the
+//!   assembly names them) is `unnamed`.
+//!
+//! The participations come from the state names ([`name_roots_of_states`]: `xi:<mode>`,
+//! `xidot:<mode>`, `lag:<l>`, stability-axis states), weighted by the modes' generalized masses
+//! where they are known (an [`Assembled`] model) and unweighted otherwise (the plant's model,
+//! [`ModeInfo::from_name`]).
 
 pub mod eigen;
 pub mod flutter;
@@ -30,6 +38,9 @@ pub mod zero_roots;
 use nalgebra::{Complex, DMatrix, DVector};
 use serde::Serialize;
 
+use crate::axes::{self, LatVar, LongVar};
+use crate::model::{ModeKind, RIGID_MODE_NAMES};
+use crate::statespace::Trim;
 use crate::unified::Assembled;
 pub use eigen::{eig, EigenError, EigenPair};
 
@@ -74,6 +85,19 @@ pub fn is_zero_mode(mode: &str) -> bool {
     matches!(mode, "x-position" | "altitude" | "y-position" | "heading" | "rigid-zero") || mode.starts_with("zero:")
 }
 
+/// A root with |λ| ≤ this · max(‖A‖, 1) (‖A‖ = max |A_ij|) is zero to rounding: the rigid-body
+/// position and heading roots, which the eigensolver returns at its backward error relative to
+/// the matrix scale.
+pub const ZERO_ROOT_REL: f64 = 1e-9;
+
+/// The name of a root that no state the namer reads carries ([`name_roots`]).
+pub const UNNAMED: &str = "unnamed";
+
+/// Names given to roots dominated by an elastic mode (`elastic:<mode>`).
+pub fn is_elastic_mode(mode: &str) -> bool {
+    mode.starts_with("elastic:")
+}
+
 /// Participation measures of one eigenvector, in stability axes.
 #[derive(Debug, Clone, Default)]
 pub struct Participation {
@@ -116,12 +140,13 @@ fn group_energies(p: &Participation, w: &Weights) -> (f64, f64, f64, f64) {
     (long, lat, el, p.lag)
 }
 
-/// Name every root. `parts[k]` is the participation of root `k`; `scale` is ‖A‖ for the zero
-/// test.
+/// Name every root (module doc): the one namer, for analysis and for the plant's stability
+/// policy. `parts[k]` is the participation of root `k`; `scale` is ‖A‖ for the zero test
+/// ([`ZERO_ROOT_REL`]).
 pub fn name_roots(values: &[Complex<f64>], parts: &[Participation], w: &Weights, scale: f64) -> Vec<String> {
     let n = values.len();
     let mut names = vec![String::new(); n];
-    let zero_tol = 1e-9 * scale.max(1.0);
+    let zero_tol = ZERO_ROOT_REL * scale.max(1.0);
     let mut long_real_sp = Vec::new();
     let mut long_real_ph = Vec::new();
     let mut lat_real = Vec::new();
@@ -142,6 +167,12 @@ pub fn name_roots(values: &[Complex<f64>], parts: &[Participation], w: &Weights,
         // Lag states carry the units of ξ (x_a = E ξ̇ / (λ − (V/b) r) summed): |λ|² Σ w_a |x_a|²
         // with mass weights w_a is their kinetic-energy equivalent.
         let e_lag = l.norm_sqr() * lag;
+        if e_kin + e_lag == 0.0 {
+            // No state the namer reads moves (a model whose states are not named as the
+            // assembly names them).
+            names[k] = UNNAMED.to_string();
+            continue;
+        }
         if e_lag > 10.0 * e_kin {
             names[k] = "lag".to_string();
             if e_lat > e_long.max(e_el) && roll_like(p) {
@@ -247,91 +278,222 @@ fn solve_complex(
     DVector::from_fn(v.len(), |i, _| Complex::new(sr[i], si[i]))
 }
 
+/// What the namer knows of one mode of a model's state besides its name.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModeInfo {
+    pub kind: ModeKind,
+    /// Diagonal generalized mass M_ii: the mode's energy weight.
+    pub generalized_mass: f64,
+}
+
+impl ModeInfo {
+    /// What a mode's name alone says, for a state-space model that comes without its structure
+    /// (the plant's): the unit rigid-body names ([`RIGID_MODE_NAMES`]) are rigid modes, any
+    /// other an elastic one, all of unit generalized mass (the energies are then unweighted).
+    pub fn from_name(name: &str) -> Self {
+        let kind = if RIGID_MODE_NAMES.contains(&name) { ModeKind::Rigid } else { ModeKind::Elastic };
+        ModeInfo { kind, generalized_mass: 1.0 }
+    }
+}
+
+/// One mode of the state: its name, what is known of it, where ξ and ξ̇ are.
+struct LayoutMode {
+    name: String,
+    info: ModeInfo,
+    xi: Option<usize>,
+    xidot: Option<usize>,
+}
+
+/// Where the namer's quantities are in a state vector, found from the state names the assembly
+/// gives: modal coordinates `xi:<mode>` and `xidot:<mode>`, lag states `lag:<l>`, stability-axis
+/// states ([`axes::stability_state_names`], either variant). Other states (actuators, gust
+/// integrators) carry nothing the namer reads.
+struct Layout {
+    /// Modes in the order of their `xi:` states.
+    modes: Vec<LayoutMode>,
+    /// Lag states: (state index, weight w_a).
+    lags: Vec<(usize, f64)>,
+    /// Stability-axis states: (index in [`axes::idx`] order, state index, factor to the namer's
+    /// units: β and α times V).
+    stability: Vec<(usize, usize, f64)>,
+    /// LU of T_A when the first six modes are the unit rigid-body modes Tx … Rz (their 12
+    /// coordinates are then read in stability axes).
+    t_a: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+    v: f64,
+}
+
+impl Layout {
+    /// `a` is the model's A (the lag weights come from its E_s entries), `trim` the condition
+    /// of its stability axes, `mode` what is known of a mode by name.
+    fn new(a: &DMatrix<f64>, states: &[String], trim: &Trim, mode: impl Fn(&str) -> ModeInfo) -> Layout {
+        let mut modes: Vec<LayoutMode> = Vec::new();
+        let mut lag_rows = Vec::new();
+        let mut stability = Vec::new();
+        let stab_names = [
+            axes::stability_state_names(LongVar::W, LatVar::Beta),
+            axes::stability_state_names(LongVar::Alpha, LatVar::V),
+        ];
+        for (i, s) in states.iter().enumerate() {
+            if let Some(m) = s.strip_prefix("xi:") {
+                match modes.iter_mut().find(|x| x.name == m) {
+                    Some(x) => x.xi = Some(i),
+                    None => modes.push(LayoutMode { name: m.to_string(), info: mode(m), xi: Some(i), xidot: None }),
+                }
+            } else if let Some(m) = s.strip_prefix("xidot:") {
+                match modes.iter_mut().find(|x| x.name == m) {
+                    Some(x) => x.xidot = Some(i),
+                    None => modes.push(LayoutMode { name: m.to_string(), info: mode(m), xi: None, xidot: Some(i) }),
+                }
+            } else if s.starts_with("lag:") {
+                lag_rows.push(i);
+            } else if let Some(slot) = stab_names.iter().find_map(|n| n.iter().position(|(nm, _)| *nm == s.as_str())) {
+                let factor = if matches!(s.as_str(), "beta" | "alpha") { trim.v_m_s } else { 1.0 };
+                stability.push((slot, i, factor));
+            }
+        }
+        let mean_mass = if modes.is_empty() {
+            1.0
+        } else {
+            modes.iter().map(|m| m.info.generalized_mass).sum::<f64>() / modes.len() as f64
+        };
+        // Lag state a: the E-weighted mean generalized mass of the modes feeding it (its row's
+        // ξ̇ columns in A).
+        let lags = lag_rows
+            .into_iter()
+            .map(|row| {
+                let (mut num, mut den) = (0.0, 0.0);
+                for m in &modes {
+                    if let Some(j) = m.xidot {
+                        let e = a[(row, j)].abs();
+                        num += e * m.info.generalized_mass;
+                        den += e;
+                    }
+                }
+                (row, if den > 0.0 { num / den } else { mean_mass })
+            })
+            .collect();
+        let unit_rigid = modes.len() >= 6
+            && modes[..6]
+                .iter()
+                .zip(RIGID_MODE_NAMES)
+                .all(|(m, n)| m.name == n && m.info.kind == ModeKind::Rigid && m.xi.is_some() && m.xidot.is_some());
+        let t_a = unit_rigid.then(|| {
+            axes::modal_from_stability(trim.v_m_s, trim.alpha0_rad, trim.theta0_rad, LongVar::W, LatVar::Beta).lu()
+        });
+        Layout { modes, lags, stability, t_a, v: trim.v_m_s }
+    }
+
+    /// The namer's reference quantities: the rigid mass and inertias are the generalized masses
+    /// of Tx, Rx, Ry, Rz with the unit rigid modes, the mean generalized mass otherwise.
+    fn weights(&self) -> Weights {
+        let gm = |i: usize| self.modes.get(i).map_or(1.0, |m| m.info.generalized_mass);
+        if self.t_a.is_some() {
+            Weights { v: self.v, m: gm(0), ixx: gm(3), iyy: gm(4), izz: gm(5) }
+        } else {
+            let mean = if self.modes.is_empty() {
+                1.0
+            } else {
+                self.modes.iter().map(|m| m.info.generalized_mass).sum::<f64>() / self.modes.len() as f64
+            };
+            Weights { v: self.v, m: mean, ixx: mean, iyy: mean, izz: mean }
+        }
+    }
+
+    fn participation(&self, pair: &EigenPair) -> Participation {
+        let x = &pair.vector;
+        let lam = pair.value.norm();
+        // |ξ| and |ξ̇| of a mode (ξ̇ = λ ξ where one of them is not a state).
+        let xi = |m: &LayoutMode| {
+            m.xi.map_or_else(|| m.xidot.map_or(0.0, |j| x[j].norm()) / lam.max(1e-300), |i| x[i].norm())
+        };
+        let xidot = |m: &LayoutMode| m.xidot.map_or_else(|| m.xi.map_or(0.0, |i| x[i].norm()) * lam, |j| x[j].norm());
+        let mut z = [0.0; 12];
+        for &(slot, i, factor) in &self.stability {
+            z[slot] = x[i].norm() * factor;
+        }
+        let mut p = Participation::default();
+        if let Some(lu) = &self.t_a {
+            // [ξ_R; ξ̇_R] = T_A z.
+            let coord = |r: usize| {
+                let m = &self.modes[r % 6];
+                x[if r < 6 { m.xi } else { m.xidot }.expect("unit rigid modes have both")]
+            };
+            let zr = solve_complex(lu, &DVector::from_fn(12, |r, _| coord(r)));
+            for (slot, v) in z.iter_mut().enumerate() {
+                *v = zr[slot].norm() * if slot == axes::idx::BETA { self.v } else { 1.0 };
+            }
+            for m in &self.modes[6..] {
+                let xd = xidot(m);
+                p.elastic.push((m.name.clone(), m.info.generalized_mass * xd * xd));
+            }
+        } else {
+            // No unit rigid modes: every mode is reported by its modal energy, rigid ones as
+            // `rigid:<name>`.
+            let mut best = (0.0, None);
+            for m in &self.modes {
+                let xd = xidot(m);
+                let kind = if m.info.kind == ModeKind::Rigid { "rigid" } else { "elastic" };
+                p.elastic.push((format!("{kind}:{}", m.name), m.info.generalized_mass * xd * xd));
+                let d = xi(m) * m.info.generalized_mass.sqrt();
+                if d > best.0 {
+                    best = (d, Some(m.name.clone()));
+                }
+            }
+            // Zero roots of a stability-axis model keep their position and heading names.
+            if self.stability.is_empty() {
+                p.dominant_displacement = best.1;
+            }
+        }
+        use axes::idx;
+        (p.u, p.w, p.q, p.theta) = (z[idx::U], z[idx::W], z[idx::Q], z[idx::THETA]);
+        (p.v, p.p, p.r, p.phi) = (z[idx::BETA], z[idx::P], z[idx::R], z[idx::PHI]);
+        (p.x, p.z, p.y, p.psi) = (z[idx::X], z[idx::Z], z[idx::Y], z[idx::PSI]);
+        p.lag = self.lags.iter().map(|&(i, w)| w * x[i].norm_sqr()).sum();
+        p
+    }
+}
+
 /// Participation of each eigenvector of an assembled model.
 pub fn participations(asm: &Assembled, pairs: &[EigenPair]) -> Vec<Participation> {
-    let n = asm.mode_names.len();
-    // Lag-state weights from E_s (the A block [2n.., n..2n]).
-    let a = &asm.model.a;
-    let lag_w: Vec<f64> = (0..asm.n_lag)
-        .map(|l| {
-            let row = 2 * n + l;
-            let (mut num, mut den) = (0.0, 0.0);
-            for j in 0..n {
-                let e = a[(row, n + j)].abs();
-                num += e * asm.generalized_mass[j];
-                den += e;
-            }
-            if den > 0.0 {
-                num / den
-            } else {
-                asm.generalized_mass.iter().sum::<f64>() / n.max(1) as f64
-            }
-        })
-        .collect();
-    let lu = asm.modal_from_stability.as_ref().map(|t| t.clone().lu());
-    pairs
-        .iter()
-        .map(|pair| {
-            let mut p = Participation::default();
-            match &lu {
-                Some(lu) => {
-                    let z = solve_complex(lu, &pair.vector);
-                    let vv = asm.model.trim.v_m_s;
-                    let a = |i: usize| z[i].norm();
-                    p.u = a(0);
-                    p.w = a(1);
-                    p.q = a(2);
-                    p.theta = a(3);
-                    p.v = a(4) * vv;
-                    p.p = a(5);
-                    p.r = a(6);
-                    p.phi = a(7);
-                    p.x = a(8);
-                    p.z = a(9);
-                    p.y = a(10);
-                    p.psi = a(11);
-                    let ne = n - 6;
-                    for e in 0..ne {
-                        let xd = z[12 + ne + e].norm();
-                        p.elastic.push((asm.mode_names[6 + e].clone(), asm.generalized_mass[6 + e] * xd * xd));
-                    }
-                    p.lag = (0..asm.n_lag).map(|l| lag_w[l] * z[12 + 2 * ne + l].norm_sqr()).sum();
-                }
-                None => {
-                    // No unit rigid modes: every mode is reported by its modal energy, rigid
-                    // ones as `rigid:<name>`.
-                    let mut best = (0.0, None);
-                    for i in 0..n {
-                        let xd = pair.vector[n + i].norm();
-                        let kind = if asm.mode_kinds[i] == crate::model::ModeKind::Rigid { "rigid" } else { "elastic" };
-                        p.elastic.push((format!("{kind}:{}", asm.mode_names[i]), asm.generalized_mass[i] * xd * xd));
-                        let x = pair.vector[i].norm() * asm.generalized_mass[i].sqrt();
-                        if x > best.0 {
-                            best = (x, Some(asm.mode_names[i].clone()));
-                        }
-                    }
-                    p.dominant_displacement = best.1;
-                    p.lag = (0..asm.n_lag).map(|l| lag_w[l] * pair.vector[2 * n + l].norm_sqr()).sum();
-                }
-            }
-            p
-        })
-        .collect()
+    let layout = assembled_layout(asm);
+    pairs.iter().map(|pair| layout.participation(pair)).collect()
 }
 
 /// Energy weights of an assembled model (rigid mass and inertia from the generalized masses).
 pub fn weights(asm: &Assembled) -> Weights {
-    let gm = |i: usize| asm.generalized_mass.get(i).copied().unwrap_or(1.0);
-    let rigid = asm.modal_from_stability.is_some();
-    let mean = asm.generalized_mass.iter().sum::<f64>() / asm.generalized_mass.len().max(1) as f64;
-    if rigid {
-        Weights { v: asm.model.trim.v_m_s, m: gm(0), ixx: gm(3), iyy: gm(4), izz: gm(5) }
-    } else {
-        Weights { v: asm.model.trim.v_m_s, m: mean, ixx: mean, iyy: mean, izz: mean }
-    }
+    assembled_layout(asm).weights()
 }
 
-fn max_abs(a: &DMatrix<f64>) -> f64 {
+fn assembled_layout(asm: &Assembled) -> Layout {
+    let names: Vec<String> = asm.model.states.iter().map(|s| s.name.clone()).collect();
+    Layout::new(&asm.model.a, &names, &asm.model.trim, |name| {
+        asm.mode_names.iter().position(|m| m == name).map_or(ModeInfo::from_name(name), |i| ModeInfo {
+            kind: asm.mode_kinds[i],
+            generalized_mass: asm.generalized_mass[i],
+        })
+    })
+}
+
+/// Name every root of a state-space model from its state names: the assembly's names
+/// (`xi:<mode>`, `xidot:<mode>`, `lag:<l>`, stability-axis states), with what is known of each
+/// mode from `mode` (for a model without its structure: [`ModeInfo::from_name`]); `trim` gives
+/// the stability axes. States of other names (actuators, gust integrators) are not read. Names
+/// in the order of `pairs`; [`name_roots`] decides.
+pub fn name_roots_of_states(
+    a: &DMatrix<f64>,
+    pairs: &[EigenPair],
+    states: &[String],
+    trim: &Trim,
+    mode: impl Fn(&str) -> ModeInfo,
+) -> Vec<String> {
+    let layout = Layout::new(a, states, trim, mode);
+    let parts: Vec<Participation> = pairs.iter().map(|pair| layout.participation(pair)).collect();
+    let values: Vec<Complex<f64>> = pairs.iter().map(|p| p.value).collect();
+    name_roots(&values, &parts, &layout.weights(), max_abs(a))
+}
+
+/// max |A_ij|: the scale of the zero-root test.
+pub fn max_abs(a: &DMatrix<f64>) -> f64 {
     a.iter().fold(0.0f64, |m, x| m.max(x.abs()))
 }
 

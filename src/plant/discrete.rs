@@ -46,7 +46,7 @@ use nalgebra::linalg::balancing::{balance_parlett_reinsch, unbalance};
 use nalgebra::{Complex, DMatrix};
 
 use super::actuator::{ActuatorClamp, ActuatorSpec};
-use crate::statespace::{ContinuousModel, Signal};
+use crate::statespace::{ContinuousModel, Signal, Trim};
 
 /// Tolerance on the discrete spectral radius: ρ(Φ) ≤ 1 + this is accepted as stable (a
 /// continuous λ = 0, e.g. a heading or altitude integrator, maps to exactly 1 in exact
@@ -93,6 +93,8 @@ pub struct CombinedSystem {
     pub gusts: Vec<String>,
     /// Trim true airspeed of the model, m/s (gust angles are gust velocities over it).
     pub airspeed_m_s: f64,
+    /// The model's trim: its stability axes, in which the unstable roots are named.
+    pub trim: Trim,
     pub actuators: Vec<ActuatorSpec>,
     /// Index of each actuator's δ state; δ̇ (and δ̈) follow.
     pub actuator_offsets: Vec<usize>,
@@ -306,6 +308,7 @@ pub fn combine(model: &ContinuousModel, actuators: &[ActuatorSpec]) -> Result<Co
         surfaces: model.surfaces.clone(),
         gusts: model.gusts.clone(),
         airspeed_m_s: model.trim.v_m_s,
+        trim: model.trim.clone(),
         actuators: actuators.to_vec(),
         actuator_offsets: offsets,
         n_actuator_states: na,
@@ -620,7 +623,7 @@ impl DiscretePlant {
         let radius = spectral_radius(&eigs);
         // One policy for every user of the plant (see `stability`): slow instabilities run and
         // are named; flutter and fast divergence are refused unless allowed.
-        let unstable = super::stability::unstable_modes(&sys.a, &sys.state_names);
+        let unstable = super::stability::unstable_modes(&sys.a, &sys.state_names, &sys.trim);
         let broken: Vec<String> = unstable.iter().filter(|m| m.is_broken()).map(|m| m.describe()).collect();
         if !broken.is_empty() && !opts.allow_unstable {
             return Err(PlantError::Unstable {

@@ -12,22 +12,28 @@
 //!   doubles faster than [`MIN_TIME_TO_DOUBLE_S`] (a rigid-body divergence no pilot or
 //!   controller test would call flight physics of the airframe as modelled).
 //!
-//! Names come from the eigenvector's energy over the state names: the modal coordinates of the
-//! assembled models (`xi:<mode>`, `xidot:<mode>`; six unit rigid modes Tx, Ty, Tz, Rx, Ry, Rz)
-//! or stability-axis states (`u`, `w`, `q`, `theta`, `beta`, `p`, `r`, `phi`). Lag and actuator
-//! states are left out. A root whose elastic share exceeds one half is `elastic:<mode>` (the
-//! dominant one); otherwise lateral (Ty, Rx, Rz / β, p, r, φ) against longitudinal (Tx, Tz, Ry /
-//! u, w, q, θ): a real lateral root is `spiral`, a complex one `dutch-roll`; a real longitudinal
-//! one `longitudinal divergence`, a complex one `phugoid` below 1 rad/s and `short-period` above.
+//! Names are the ones `aeroplant analyze` gives ([`crate::analysis::name_roots`], one vocabulary
+//! and one set of thresholds): every root of the plant's A is named from the eigenvector's
+//! energies over the state names ([`crate::analysis::name_roots_of_states`]), the modal
+//! coordinates of the assembled models (`xi:<mode>`, `xidot:<mode>`, `lag:<l>`; the six unit
+//! rigid modes Tx, Ty, Tz, Rx, Ry, Rz read in stability axes at the model's trim) or
+//! stability-axis states (`u`, `w`, `q`, `theta`, `beta`, `p`, `r`, `phi`, …). The plant's model
+//! carries no generalized masses, so the energies are unweighted ([`ModeInfo::from_name`]);
+//! actuator and gust states are not read. A root "dominated by an elastic mode" is one the namer
+//! calls `elastic:<mode>`.
 
-use nalgebra::{Complex, DMatrix};
+use nalgebra::DMatrix;
 use serde::Serialize;
+
+use crate::analysis::{self, ModeInfo};
+use crate::statespace::Trim;
 
 /// Roots with Re λ above max(this, [`UNSTABLE_RE_REL`] · max|A_ij|) (1/s) count as unstable:
 /// the rigid-body zero roots (position, heading) come out of the eigensolver at rounding level
 /// relative to the matrix scale (1e-6 for the bundled model, whose max|A_ij| is 3e3).
 pub const UNSTABLE_RE_TOL: f64 = 1e-6;
-/// Relative part of the instability threshold.
+/// Relative part of the instability threshold: ten times the namer's zero-root tolerance
+/// ([`crate::analysis::ZERO_ROOT_REL`]), so an unstable root is never a zero root.
 pub const UNSTABLE_RE_REL: f64 = 1e-8;
 /// Faster divergence than this (time to double, s) is refused unless allowed.
 pub const MIN_TIME_TO_DOUBLE_S: f64 = 0.5;
@@ -35,8 +41,9 @@ pub const MIN_TIME_TO_DOUBLE_S: f64 = 0.5;
 /// One unstable root.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct UnstableMode {
-    /// `spiral`, `dutch-roll`, `phugoid`, `short-period`, `longitudinal divergence`,
-    /// `elastic:<mode>` or `unnamed`.
+    /// The root's name in the analysis vocabulary ([`crate::analysis::name_roots`]): `spiral`,
+    /// `dutch-roll`, `phugoid`, `short-period` (`-1`, `-2` among several real ones), `roll`,
+    /// `lateral-real-<i>`, `elastic:<mode>`, `rigid:<mode>`, `lag` or `unnamed`.
     pub name: String,
     pub re_per_s: f64,
     pub im_rad_s: f64,
@@ -67,76 +74,24 @@ pub fn warning_line(modes: &[UnstableMode]) -> Option<String> {
     Some(format!("aeroplant: warning: the model is open-loop unstable: {}; it runs", list.join(", ")))
 }
 
-const LATERAL: [&str; 8] = ["Ty", "Rx", "Rz", "beta", "p", "r", "phi", "psi"];
-const LONGITUDINAL: [&str; 8] = ["Tx", "Tz", "Ry", "u", "w", "q", "theta", "alpha"];
-
-/// Which group a state belongs to: (group, mode name). `None`: not a motion state.
-fn group(name: &str) -> Option<(char, &str)> {
-    let base = match name.strip_prefix("xidot:") {
-        Some(b) => b,
-        None => name.strip_prefix("xi:").unwrap_or(name),
-    };
-    if LATERAL.contains(&base) {
-        Some(('a', base))
-    } else if LONGITUDINAL.contains(&base) {
-        Some(('o', base))
-    } else if name.starts_with("xi:") || name.starts_with("xidot:") {
-        Some(('e', base))
-    } else {
-        None
-    }
-}
-
-/// The unstable roots of `a` (states named `state_names`), each named (module doc), fastest first.
-pub fn unstable_modes(a: &DMatrix<f64>, state_names: &[String]) -> Vec<UnstableMode> {
-    let Ok(pairs) = crate::analysis::eig(a, "plant A") else { return Vec::new() };
-    let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let tol = UNSTABLE_RE_TOL.max(UNSTABLE_RE_REL * scale);
-    let mut out = Vec::new();
-    for p in pairs.iter().filter(|p| p.value.re > tol && p.value.im >= 0.0) {
-        let lam: Complex<f64> = p.value;
-        let (mut lat, mut lon, mut el) = (0.0, 0.0, 0.0);
-        let mut best_el: (f64, &str) = (0.0, "");
-        for (i, nm) in state_names.iter().enumerate().take(p.vector.len()) {
-            let Some((g, base)) = group(nm) else { continue };
-            // A rate state is λ times its coordinate: scale it back to compare like with like.
-            let scale = if nm.starts_with("xidot:") { 1.0 / lam.norm().max(1e-12) } else { 1.0 };
-            let e = (p.vector[i].norm() * scale).powi(2);
-            match g {
-                'a' => lat += e,
-                'o' => lon += e,
-                _ => {
-                    el += e;
-                    if e > best_el.0 {
-                        best_el = (e, base);
-                    }
-                }
-            }
-        }
-        let total = lat + lon + el;
-        let elastic = total > 0.0 && el > 0.5 * total;
-        let name = if total == 0.0 {
-            "unnamed".to_string()
-        } else if elastic {
-            format!("elastic:{}", best_el.1)
-        } else {
-            let real = lam.im.abs() <= 1e-9 * lam.norm();
-            match (lat >= lon, real) {
-                (true, true) => "spiral".into(),
-                (true, false) => "dutch-roll".into(),
-                (false, true) => "longitudinal divergence".into(),
-                (false, false) if lam.norm() < 1.0 => "phugoid".into(),
-                (false, false) => "short-period".into(),
-            }
-        };
-        out.push(UnstableMode {
+/// The unstable roots of `a` (states named `state_names`, stability axes at `trim`), each named
+/// (module doc), fastest first.
+pub fn unstable_modes(a: &DMatrix<f64>, state_names: &[String], trim: &Trim) -> Vec<UnstableMode> {
+    let Ok(pairs) = analysis::eig(a, "plant A") else { return Vec::new() };
+    let tol = UNSTABLE_RE_TOL.max(UNSTABLE_RE_REL * analysis::max_abs(a));
+    let names = analysis::name_roots_of_states(a, &pairs, state_names, trim, ModeInfo::from_name);
+    let mut out: Vec<UnstableMode> = pairs
+        .iter()
+        .zip(names)
+        .filter(|(p, _)| p.value.re > tol && p.value.im >= 0.0)
+        .map(|(p, name)| UnstableMode {
+            elastic: analysis::is_elastic_mode(&name),
             name,
-            re_per_s: lam.re,
-            im_rad_s: lam.im,
-            time_to_double_s: std::f64::consts::LN_2 / lam.re,
-            elastic,
-        });
-    }
+            re_per_s: p.value.re,
+            im_rad_s: p.value.im,
+            time_to_double_s: std::f64::consts::LN_2 / p.value.re,
+        })
+        .collect();
     out.sort_by(|a, b| a.time_to_double_s.total_cmp(&b.time_to_double_s));
     out
 }
@@ -149,26 +104,58 @@ mod tests {
         v.iter().map(|s| s.to_string()).collect()
     }
 
+    fn trim() -> Trim {
+        Trim { v_m_s: 50.0, rho_kg_m3: 1.2, q_pa: 1500.0, mach: 0.15, alpha0_rad: 0.0, theta0_rad: 0.0, g_m_s2: 9.81 }
+    }
+
+    /// A = P J P⁻¹ over the states (β, p, r, φ): a Dutch roll −0.5 ± 2i (sideslip and yaw), a
+    /// roll subsidence −15 (roll rate) and an unstable spiral +0.03 (p = λφ small beside
+    /// r ≈ gφ/V).
+    fn lateral() -> DMatrix<f64> {
+        let p = DMatrix::from_column_slice(
+            4,
+            4,
+            &[1.0, 0.2, 1.5, 0.1, 0.3, 0.1, -0.5, 0.2, 0.01, -15.0, 0.5, 1.0, 0.01, 0.03, 0.196, 1.0],
+        );
+        let mut j = DMatrix::zeros(4, 4);
+        (j[(0, 0)], j[(0, 1)], j[(1, 0)], j[(1, 1)]) = (-0.5, 2.0, -2.0, -0.5);
+        (j[(2, 2)], j[(3, 3)]) = (-15.0, 0.03);
+        &p * j * p.clone().try_inverse().unwrap()
+    }
+
     #[test]
-    fn names_and_policy() {
-        // A slow lateral real root (spiral) and a stable longitudinal pair: runs, named.
-        let a = DMatrix::from_row_slice(3, 3, &[0.03, 0.0, 0.0, 0.0, -0.5, 1.0, 0.0, -2.0, -0.5]);
-        let m = unstable_modes(&a, &names(&["phi", "w", "q"]));
-        assert_eq!(m.len(), 1);
+    fn names_are_the_analysis_names_and_the_policy_holds() {
+        // The analysis namer's lateral modes; only the spiral is unstable: runs, named.
+        let m = unstable_modes(&lateral(), &names(&["beta", "p", "r", "phi"]), &trim());
+        assert_eq!(m.len(), 1, "{m:?}");
         assert_eq!(m[0].name, "spiral");
-        assert!((m[0].time_to_double_s - std::f64::consts::LN_2 / 0.03).abs() < 1e-9);
+        assert!((m[0].time_to_double_s - std::f64::consts::LN_2 / 0.03).abs() < 1e-6);
         assert!(!m[0].is_broken());
         // An unstable elastic oscillation (flutter): refused.
         let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -100.0, 0.2]);
-        let m = unstable_modes(&a, &names(&["xi:E01", "xidot:E01"]));
+        let m = unstable_modes(&a, &names(&["xi:E01", "xidot:E01"]), &trim());
         assert_eq!(m.len(), 1);
         assert_eq!(m[0].name, "elastic:E01");
         assert!(m[0].elastic && m[0].is_broken());
-        // A fast rigid-body divergence: refused; zero roots are not unstable.
-        let a = DMatrix::from_row_slice(2, 2, &[3.0, 0.0, 0.0, 0.0]);
-        let m = unstable_modes(&a, &names(&["theta", "psi"]));
-        assert_eq!(m.len(), 1);
-        assert_eq!(m[0].name, "longitudinal divergence");
-        assert!(m[0].time_to_double_s < MIN_TIME_TO_DOUBLE_S && m[0].is_broken());
+        // A fast pitch divergence (q̇ = q + 9θ): a real longitudinal root, refused; the zero
+        // root of the heading is not unstable.
+        let a = DMatrix::from_row_slice(3, 3, &[1.0, 9.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let m = unstable_modes(&a, &names(&["q", "theta", "psi"]), &trim());
+        assert_eq!(m.len(), 1, "{m:?}");
+        assert_eq!(m[0].name, "short-period-1");
+        assert!(!m[0].elastic && m[0].time_to_double_s < MIN_TIME_TO_DOUBLE_S && m[0].is_broken());
+        // States the namer does not read (actuators): unnamed, refused only when fast.
+        let a = DMatrix::from_row_slice(1, 1, &[0.1]);
+        let m = unstable_modes(&a, &names(&["act:elevator:delta"]), &trim());
+        assert_eq!(m[0].name, crate::analysis::UNNAMED);
+        assert!(!m[0].is_broken());
+    }
+
+    #[test]
+    fn an_unstable_root_is_never_a_zero_root_of_the_namer() {
+        for scale in [1e-3, 1.0, 3e3, 1e6] {
+            let unstable = UNSTABLE_RE_TOL.max(UNSTABLE_RE_REL * scale);
+            assert!(unstable > crate::analysis::ZERO_ROOT_REL * f64::max(scale, 1.0));
+        }
     }
 }
