@@ -259,12 +259,17 @@ struct RealRun {
     allocations: u64,
     steps: u64,
     zenoh_states_received: u64,
+    /// States an iceoryx2 subscriber of the plant held after the measured run (its buffer
+    /// keeps the newest few; 0 when the sink under test is zenoh's).
+    iox2_states_received: u64,
 }
 
 /// The runtime loop on this thread with the daemon's real state sinks and command sources
 /// (zenoh and iceoryx2, the adapters `aeroplant run` gives its real-time thread), a zenoh
-/// subscriber in this process so the zenoh sink has a match and really publishes, and, in
-/// lockstep, an in-process controller answering each state. Only this thread's allocations count
+/// subscriber in this process so the zenoh sink has a match and really publishes, an iceoryx2
+/// observer (state subscriber and state-event listener) so the iceoryx2 sink delivers each
+/// sample and its notification to a connected port, and, in lockstep, an in-process controller
+/// answering each state. Only this thread's allocations count
 /// (the transports' own threads and the subscriber's callbacks run elsewhere).
 fn run_through_real_transports(mode: Mode, sink: Sink, port: u16) -> RealRun {
     use aeroplant::config::{ZenohMode, ZenohSettings};
@@ -281,9 +286,21 @@ fn run_through_real_transports(mode: Mode, sink: Sink, port: u16) -> RealRun {
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let zs =
         ZenohSettings { enabled: true, mode: ZenohMode::Peer, listen: vec![endpoint.clone()], ..Default::default() };
-    let (zc, zsink, zh) = zt::start(&zs, wire.clone(), broker, std::time::Duration::from_secs(1)).unwrap();
+    let (zc, zsink, zh) = zt::start(&zs, wire.clone(), broker.clone(), std::time::Duration::from_secs(1)).unwrap();
     let iox = iox2::Iox2Settings { prefix: Some(format!("{tag}_")), ..Default::default() };
     let (ic, isink) = iox2::create_rt(&iox, wire.clone()).unwrap();
+    // The request-response services (on their own thread) let a client open the plant; the
+    // observer's ports live on this thread, outside the measured window.
+    let services = iox2::Iox2Services::start(&iox, wire.clone(), broker).unwrap();
+    let mut observer = (sink == Sink::Iceoryx2).then(|| {
+        let o = aeroplant_proto::client::Iox2Options {
+            prefix: iox.prefix.clone(),
+            observer: true,
+            node_name: format!("{tag}-observer"),
+            ..Default::default()
+        };
+        aeroplant_proto::client::Iox2Transport::open(keys.id.as_str(), &o).unwrap()
+    });
 
     // A subscriber of the state key (the plant's publisher then has a match).
     let cfg = aeroplant_proto::client::hermetic_config("peer", &[], std::slice::from_ref(&endpoint), None).unwrap();
@@ -351,10 +368,22 @@ fn run_through_real_transports(mode: Mode, sink: Sink, port: u16) -> RealRun {
         }
     }
     std::thread::sleep(std::time::Duration::from_millis(300));
-    let out =
-        RealRun { allocations: measured.0, steps: measured.1, zenoh_states_received: received.load(Ordering::Relaxed) };
+    let mut iox2_states_received = 0;
+    if let Some(o) = &mut observer {
+        while o.try_recv_sample().unwrap().is_some() {
+            iox2_states_received += 1;
+        }
+    }
+    let out = RealRun {
+        allocations: measured.0,
+        steps: measured.1,
+        zenoh_states_received: received.load(Ordering::Relaxed),
+        iox2_states_received,
+    };
+    drop(observer);
     drop(rt);
     drop(fan);
+    services.shutdown();
     drop(_sub);
     let _ = sub_session.close().wait();
     assert!(zh.shutdown(std::time::Duration::from_secs(5)), "zenoh shut down");
@@ -374,12 +403,17 @@ fn runtime_loop_through_the_real_zenoh_and_iceoryx2_adapters() {
             let per_step = r.allocations as f64 / r.steps as f64;
             eprintln!(
                 "{mode:?}, {sink:?} sink: {} allocations in {} steps ({per_step:.2} per step; {} states reached the \
-                 zenoh subscriber)",
-                r.allocations, r.steps, r.zenoh_states_received
+                 zenoh subscriber, {} the iceoryx2 one)",
+                r.allocations, r.steps, r.zenoh_states_received, r.iox2_states_received
             );
             assert_eq!(r.steps, 3000, "{mode:?}: the measured run stopped early");
-            if sink == Sink::Zenoh {
-                assert!(r.zenoh_states_received > 0, "{mode:?}: the zenoh sink published nothing (no match?)");
+            match sink {
+                Sink::Zenoh => {
+                    assert!(r.zenoh_states_received > 0, "{mode:?}: the zenoh sink published nothing (no match?)")
+                }
+                Sink::Iceoryx2 => {
+                    assert!(r.iox2_states_received > 0, "{mode:?}: the iceoryx2 subscriber received no state")
+                }
             }
             match (mode, sink) {
                 // Free-running and batch: the zenoh sink hands states to its I/O thread through a
@@ -387,10 +421,13 @@ fn runtime_loop_through_the_real_zenoh_and_iceoryx2_adapters() {
                 (Mode::FreeRunning | Mode::Batch, Sink::Zenoh) => {
                     assert_eq!(r.allocations, 0, "{mode:?}: the zenoh sink allocated {} times", r.allocations)
                 }
-                // iceoryx2 0.10: `send_copy` of a sample plus the event `notify` allocate once per
-                // published state inside iceoryx2 (measured: 3001 in 3000 steps, in every mode).
-                // Bounded here, so more shows; removing it needs a change in iceoryx2 or a
-                // notification on another thread.
+                // iceoryx2 0.10 allocates once per published state inside iceoryx2, with or without
+                // a connected subscriber and listener: every loan of a sample (`loan_uninit`,
+                // `loan`, and `send_copy`, which loans) puts the sample's shared state into a new
+                // `Rc` (the single-threaded `ipc` service's reference-counted pointer); `notify`
+                // allocates only when the set of listeners changes (warm-up). Measured: 3000 or
+                // 3001 in 3000 steps, in every mode. Bounded here, so more shows; removing it
+                // needs a change in iceoryx2 or publishing from another thread.
                 (_, Sink::Iceoryx2) => {
                     assert!(
                         r.allocations <= r.steps + 1,
@@ -406,4 +443,41 @@ fn runtime_loop_through_the_real_zenoh_and_iceoryx2_adapters() {
             }
         }
     }
+}
+
+/// Where the iceoryx2 sink's one allocation per state comes from: iceoryx2 itself allocates on
+/// every loan of a sample (the sample's shared state goes into a new `Rc`), and `send_copy`
+/// loans. No publishing API of iceoryx2 0.10 avoids it. Should this start failing with zero, a
+/// newer iceoryx2 loans without allocating and the bound above can become zero.
+#[test]
+fn an_iceoryx2_loan_allocates_once_inside_iceoryx2() {
+    use iceoryx2::prelude::*;
+    let prefix = format!("alloc{}loan_", std::process::id());
+    let cfg = aeroplant_proto::client::iox2_config(Some(&prefix)).unwrap();
+    let node = NodeBuilder::new()
+        .config(&cfg)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let name = ServiceName::new(&format!("aeroplant/{prefix}/loan")).unwrap();
+    let svc = node.service_builder(&name).publish_subscribe::<u64>().open_or_create().unwrap();
+    let publisher = svc.publisher_builder().create().unwrap();
+    let sub = svc.subscriber_builder().create().unwrap();
+    for _ in 0..10 {
+        publisher.send_copy(1).unwrap();
+    }
+    let (n, _) = count(|| {
+        for k in 0..100u64 {
+            let sample = publisher.loan_uninit().unwrap();
+            sample.write_payload(k).send().unwrap();
+        }
+    });
+    assert_eq!(n, 100, "iceoryx2 loan + write in place + send: {n} allocations in 100 sends");
+    let (n, _) = count(|| {
+        for _ in 0..100 {
+            drop(publisher.loan_uninit().unwrap());
+        }
+    });
+    assert_eq!(n, 100, "iceoryx2 loan alone: {n} allocations in 100 loans");
+    while sub.receive().unwrap().is_some() {}
 }

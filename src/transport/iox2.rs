@@ -14,7 +14,9 @@
 //!
 //! * [`Iox2Commands`] / [`Iox2States`] are created **on the real-time thread** (iceoryx2 ports
 //!   are used from the thread that made them) by [`create_rt`]. Publishing is `send_copy` +
-//!   `notify` (non-blocking; safe overflow means a slow subscriber never blocks the plant);
+//!   `notify` (non-blocking; safe overflow means a slow subscriber never blocks the plant; the
+//!   one allocation per published state is iceoryx2's own, made by every loan of a sample, see
+//!   `tests/plant_alloc.rs`);
 //!   `poll_latest` drains the command subscriber without blocking, checks each sample
 //!   (version, padding, length; stale samples from before this plant started are discarded),
 //!   admits it through [`Wire::admit`] and keeps the newest. In lockstep the real-time thread
