@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerates tools/reports/gyro_psd: PX4's gyro (HIL_SENSOR, through `aeroplant px4` and the mock
-# PX4) in seeded moderate Dryden turbulence, once with the bundled aeroelastic model and once
-# with the rigid flight-dynamics model, then the Welch PSD report (gyro_psd_report).
+# PX4) in seeded moderate Dryden turbulence with the bundled aeroelastic model, the rigid
+# flight-dynamics model and an aeroelastic model with E01 alone, then the Welch PSD report
+# (gyro_psd_report).
 #
 #   tools/reports/gyro_psd/run.sh            # from anywhere; builds what it needs
 #
@@ -87,34 +88,41 @@ show "printf '\\n[turbulence]\\nmodel = \"dryden\"\\nlevel = \"moderate\"\\nalti
 # E01 at the flight condition: the aeroelastic root of the named mode.
 show "$BIN analyze config/cases/male-uav --scenario aeroelastic --elastic 6 --json > $WORK/analyze.json"
 "$BIN" analyze config/cases/male-uav --scenario aeroelastic --elastic 6 --json >"$WORK/analyze.json"
-read -r E01_RE E01_IM < <("$PY" - "$WORK/analyze.json" <<'EOF'
+# Every elastic root of an analyze JSON, one "NAME RE IM" line each (upper half plane).
+roots() {
+    "$PY" - "$1" <<'EOF'
 import json, sys
 
-def roots(v):
-    """Every object in the JSON with a mode name and a root."""
+def walk(v):
     if isinstance(v, dict):
-        if v.get("mode") == "elastic:E01" and "re" in v and "im" in v:
+        if str(v.get("mode", "")).startswith("elastic:") and "re" in v and "im" in v:
             yield v
         for x in v.values():
-            yield from roots(x)
+            yield from walk(x)
     elif isinstance(v, list):
         for x in v:
-            yield from roots(x)
+            yield from walk(x)
 
-r = [x for x in roots(json.load(open(sys.argv[1]))) if x["im"] > 0]
-if not r:
-    sys.exit("analyze.json: no root elastic:E01")
-print(r[0]["re"], r[0]["im"])
+for r in walk(json.load(open(sys.argv[1]))):
+    if r["im"] > 0:
+        print(r["mode"].split(":", 1)[1], r["re"], r["im"])
 EOF
-)
+}
+read -r _ E01_RE E01_IM < <(roots "$WORK/analyze.json" | grep '^E01 ')
+ROOTS="$(roots "$WORK/analyze.json" | awk '{printf "%s%s:%s:%s", (NR > 1 ? "," : ""), $1, $2, $3}')"
 echo "E01: $E01_RE + ${E01_IM}i"
 
-# The rigid model.
+# The rigid model, and an aeroelastic model with E01 as its only elastic mode (isolates E01).
 show "$BIN assemble config/cases/male-uav --scenario flight-dynamics -o $WORK/rigid.json"
 "$BIN" assemble config/cases/male-uav --scenario flight-dynamics -o "$WORK/rigid.json"
+show "$BIN assemble config/cases/male-uav --scenario aeroelastic --elastic 1 -o $WORK/e01.json"
+"$BIN" assemble config/cases/male-uav --scenario aeroelastic --elastic 1 -o "$WORK/e01.json"
+show "$BIN analyze config/cases/male-uav --scenario aeroelastic --elastic 1 --json > $WORK/analyze-e01.json"
+"$BIN" analyze config/cases/male-uav --scenario aeroelastic --elastic 1 --json >"$WORK/analyze-e01.json"
+read -r _ E01_ONLY_RE E01_ONLY_IM < <(roots "$WORK/analyze-e01.json" | grep '^E01 ')
 
 declare -A READY TURB
-for run in elastic rigid; do
+for run in elastic rigid e01only; do
     id="gyro-psd-$run-$$"
     prefix="gpsd${run:0:1}$$_"
     port=$(free_port)
@@ -122,7 +130,8 @@ for run in elastic rigid; do
     SUBST=("$id=\$ID_$run" "$prefix=\$PREFIX_$run" "127.0.0.1:$zport=127.0.0.1:\$ZPORT_$run" "--port $port=--port \$PORT_$run")
     model=()
     [ "$run" = rigid ] && model=(--model "$WORK/rigid.json")
-    show "$BIN run --config $WORK/plant.toml --mode lockstep ${model[*]} --plant-id $id --iox2-prefix $prefix --zenoh-listen tcp/127.0.0.1:$zport &"
+    [ "$run" = e01only ] && model=(--model "$WORK/e01.json")
+    show "$BIN run --config $WORK/plant.toml --mode lockstep ${model[*]:+${model[*]} }--plant-id $id --iox2-prefix $prefix --zenoh-listen tcp/127.0.0.1:$zport &"
     "$BIN" run --config "$WORK/plant.toml" --mode lockstep "${model[@]}" --plant-id "$id" \
         --iox2-prefix "$prefix" --zenoh-listen "tcp/127.0.0.1:$zport" \
         >"$WORK/daemon-$run.out" 2>"$WORK/daemon-$run.err" &
@@ -146,7 +155,7 @@ for run in elastic rigid; do
 
     wait "$bpid" || { echo "run.sh: bridge ($run) failed" >&2; cat "$WORK/px4-$run.err" >&2; exit 1; }
     tail -n1 "$WORK/px4-$run.out"
-    show "kill -INT <daemon>"
+    show "kill -INT \$DAEMON"
     kill -INT "$dpid"
     wait "$dpid" || { echo "run.sh: daemon ($run) exit status $?" >&2; exit 1; }
     TURB[$run]="$(grep -ih 'turbulence' "$WORK/daemon-$run.out" "$WORK/daemon-$run.err" | head -n1 || true)"
@@ -154,8 +163,9 @@ done
 trap - EXIT
 
 SUBST=()
-show "$REPORT --elastic $WORK/elastic.csv --rigid $WORK/rigid.csv --e01-re $E01_RE --e01-im $E01_IM --e01-in-vacuo-hz 2.519 --commands $WORK/commands.txt --out tools/reports/gyro_psd ..."
-"$REPORT" --elastic "$WORK/elastic.csv" --rigid "$WORK/rigid.csv" --e01-re "$E01_RE" --e01-im "$E01_IM" \
-    --e01-in-vacuo-hz 2.519 --commands "$WORK/commands.txt" --out "$OUT" \
+show "$REPORT --elastic $WORK/elastic.csv --rigid $WORK/rigid.csv --e01-only $WORK/e01only.csv --e01-re $E01_RE --e01-im $E01_IM --e01-only-root $E01_ONLY_RE,$E01_ONLY_IM --e01-in-vacuo-hz 2.519 --roots $ROOTS --commands $WORK/commands.txt --out tools/reports/gyro_psd --elastic-ready ... --rigid-ready ..."
+"$REPORT" --elastic "$WORK/elastic.csv" --rigid "$WORK/rigid.csv" --e01-only "$WORK/e01only.csv" \
+    --e01-re "$E01_RE" --e01-im "$E01_IM" --e01-only-root "$E01_ONLY_RE,$E01_ONLY_IM" --e01-in-vacuo-hz 2.519 \
+    --roots "$ROOTS" --commands "$WORK/commands.txt" --out "$OUT" \
     --elastic-ready "${READY[elastic]}" --rigid-ready "${READY[rigid]}" --turbulence "${TURB[elastic]}"
 echo "run.sh: logs in $WORK"

@@ -157,16 +157,42 @@ fn e(x: f64) -> String {
     format!("{x:.3e}")
 }
 
+/// (name, damped frequency Hz) of "NAME:RE:IM,…".
+fn parse_roots(s: &str) -> Result<Vec<(String, f64)>> {
+    s.split(',')
+        .filter(|x| !x.trim().is_empty())
+        .map(|x| {
+            let f: Vec<&str> = x.trim().split(':').collect();
+            match f[..] {
+                [n, _, im] => Ok((n.to_string(), im.parse::<f64>()? / (2.0 * PI))),
+                _ => bail!("--roots: '{x}' is not NAME:RE:IM"),
+            }
+        })
+        .collect()
+}
+
+/// Where the elastic PSD `x` exceeds the rigid `y` most over 1 Hz … `hi`: (Hz, PSD of x, PSD of y).
+fn largest_excess(w: &Welch, x: &[f64], y: &[f64], hi: f64) -> (f64, f64, f64) {
+    log_grid(1.0, hi, 600)
+        .into_iter()
+        .map(|f| (f, w.at_hz(x, f), w.at_hz(y, f)))
+        .fold((0.0, 0.0, f64::INFINITY), |m, p| if p.1 / p.2 > m.1 / m.2 { p } else { m })
+}
+
 fn run(a: Args) -> Result<()> {
     std::fs::create_dir_all(&a.out)?;
     let el = read_log(&a.elastic, a.skip_s)?;
     let ri = read_log(&a.rigid, a.skip_s)?;
-    if (el.dt - ri.dt).abs() > 1e-12 {
-        bail!("the two logs have different sample intervals ({} s, {} s)", el.dt, ri.dt);
+    let one = a.e01_only.as_ref().map(|p| read_log(p, a.skip_s)).transpose()?;
+    for l in std::iter::once(&ri).chain(&one) {
+        if (el.dt - l.dt).abs() > 1e-12 {
+            bail!("the logs have different sample intervals ({} s, {} s)", el.dt, l.dt);
+        }
     }
+    let roots = parse_roots(&a.roots)?;
     let dt = el.dt;
     let w = Welch::new(dt, a.seg);
-    let n = el.axes[0].len().min(ri.axes[0].len());
+    let n = std::iter::once(&ri).chain(&one).fold(el.axes[0].len(), |n, l| n.min(l.axes[0].len()));
     let fs = 1.0 / dt;
     let f_nyq = 0.5 * fs;
     let wn = a.e01_re.hypot(a.e01_im);
@@ -182,25 +208,42 @@ fn run(a: Args) -> Result<()> {
         label: &'static str,
         el: AtMode,
         ri: AtMode,
+        one: Option<AtMode>,
         el_high: f64,
         ri_high: f64,
+        /// Where the elastic PSD exceeds the rigid one most, 1–20 Hz: (Hz, elastic PSD).
+        peak: (f64, f64),
+        /// The rigid PSD there.
+        peak_rigid: f64,
     }
     let rows: Vec<Row> = (0..3)
         .map(|k| {
             let (x, y) = (&el.axes[k][..n], &ri.axes[k][..n]);
+            let (fp, sp, rp) = largest_excess(&w, x, y, 20.0);
             Row {
                 name: AXES[k].1,
                 label: AXES[k].2,
                 el: AtMode::new(&w, x, f_d),
                 ri: AtMode::new(&w, y, f_d),
+                one: one.as_ref().map(|l| AtMode::new(&w, &l.axes[k][..n], f_d)),
                 el_high: band(&w, x, f_hi.0, f_hi.1),
                 ri_high: band(&w, y, f_hi.0, f_hi.1),
+                peak: (fp, sp),
+                peak_rigid: rp,
             }
         })
         .collect();
-    // The axis where E01 shows most: the largest peak ratio of the elastic run.
-    let best = (0..3).max_by(|&i, &j| rows[i].el.ratio().total_cmp(&rows[j].el.ratio())).unwrap_or(1);
+    // The axis where E01 shows most: the largest elastic / rigid PSD at f₁.
+    let gain = |r: &Row| r.el.s / r.ri.s;
+    let best = (0..3).max_by(|&i, &j| gain(&rows[i]).total_cmp(&gain(&rows[j]))).unwrap_or(1);
     let b = &rows[best];
+    let nearest = |f: f64| -> String {
+        roots
+            .iter()
+            .min_by(|x, y| (x.1 - f).abs().total_cmp(&(y.1 - f).abs()))
+            .map(|(n, fr)| format!("{n} ({fr:.2} Hz)"))
+            .unwrap_or_else(|| "—".into())
+    };
 
     // --- plot ---
     let grid = log_grid(0.2, 0.98 * f_nyq, 400);
@@ -208,29 +251,31 @@ fn run(a: Args) -> Result<()> {
     order.extend((0..3).filter(|&k| k != best));
     let mut panels = Vec::new();
     for &k in &order {
-        let (x, y) = (&el.axes[k][..n], &ri.axes[k][..n]);
-        let pe: Vec<(f64, f64)> = grid.iter().map(|&f| (f.log10(), w.at_hz(x, f).log10())).collect();
-        let pr: Vec<(f64, f64)> = grid.iter().map(|&f| (f.log10(), w.at_hz(y, f).log10())).collect();
-        let (ymin, ymax) =
-            pe.iter().chain(&pr).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(_, v)| (a.min(v), b.max(v)));
+        let curve =
+            |v: &[f64]| -> Vec<(f64, f64)> { grid.iter().map(|&f| (f.log10(), w.at_hz(v, f).log10())).collect() };
+        let mut s = vec![
+            Series { name: "aeroelastic, 6 elastic modes (bundled)".into(), points: curve(&el.axes[k][..n]) },
+            Series { name: "rigid flight dynamics".into(), points: curve(&ri.axes[k][..n]) },
+        ];
+        if let Some(l) = &one {
+            s.push(Series { name: "aeroelastic, E01 only".into(), points: curve(&l.axes[k][..n]) });
+        }
+        let (ymin, ymax) = s
+            .iter()
+            .flat_map(|s| &s.points)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(_, v)| (a.min(v), b.max(v)));
         let lf = f_d.log10();
         let (x0, x1) = (grid[0].log10(), grid[grid.len() - 1].log10());
-        panels.push((
-            format!("{} ({}): log10 PSD [(rad/s)²/Hz]", AXES[k].1, AXES[k].0),
-            vec![
-                Series { name: "aeroelastic, 6 elastic modes (imu sensor)".into(), points: pe },
-                Series { name: "rigid flight dynamics".into(), points: pr },
-                Series { name: format!("E01 {f_d:.3} Hz"), points: vec![(lf, ymin), (lf, ymax)] },
-                Series {
-                    name: "gyro white-noise level".into(),
-                    points: vec![(x0, floor.log10()), (x1, floor.log10())],
-                },
-            ],
-        ));
+        s.push(Series { name: format!("E01 {f_d:.3} Hz"), points: vec![(lf, ymin), (lf, ymax)] });
+        s.push(Series {
+            name: "gyro white-noise level".into(),
+            points: vec![(x0, floor.log10()), (x1, floor.log10())],
+        });
+        panels.push((format!("{} ({}): log10 PSD [(rad/s)²/Hz]", AXES[k].1, AXES[k].0), s));
     }
     panels_png(
         &a.out.join("gyro_psd.png"),
-        "gyro sent to PX4 (HIL_SENSOR) in moderate Dryden turbulence: Welch PSD, elastic vs rigid",
+        "gyro sent to PX4 (HIL_SENSOR) in moderate Dryden turbulence: Welch PSD",
         "log10 f [Hz]",
         &panels,
     )
@@ -238,7 +283,7 @@ fn run(a: Args) -> Result<()> {
 
     // --- README ---
     let mut md = String::new();
-    writeln!(md, "# The gyro PX4 receives shows the first wing-bending mode")?;
+    writeln!(md, "# Does the gyro PX4 receives show the first wing-bending mode?")?;
     writeln!(md)?;
     writeln!(
         md,
@@ -250,13 +295,23 @@ fn run(a: Args) -> Result<()> {
         md,
         "A lockstep plant flies through seeded moderate Dryden turbulence under `aeroplant px4` and \
          `tools/python/mock_px4.py` (its PD attitude hold, pitch held at the trim 2°); the mock logs every \
-         HIL_SENSOR. The gyro of those messages is analysed twice: the plant running the bundled aeroelastic \
-         model, and running the rigid flight-dynamics model of the same case."
+         HIL_SENSOR. The gyro of those messages is analysed for the plant running the bundled aeroelastic \
+         model (6 elastic modes) and the rigid flight-dynamics model of the same case{}.",
+        if one.is_some() {
+            ", and, to isolate E01, an aeroelastic model with E01 as its only elastic mode"
+        } else {
+            ""
+        }
     )?;
     writeln!(md)?;
     writeln!(md, "## What was run")?;
     writeln!(md)?;
-    writeln!(md, "`tools/reports/gyro_psd/run.sh` (from the repository root; `$WORK` is its scratch directory, `$PREFIX_*`, `$PORT_*` and `$ZPORT_*` a fresh iceoryx2 prefix and free loopback ports per run):")?;
+    writeln!(
+        md,
+        "`tools/reports/gyro_psd/run.sh` (from the repository root; `$WORK` is its scratch directory, \
+         `$ID_*`, `$PREFIX_*`, `$PORT_*` and `$ZPORT_*` a fresh plant id, iceoryx2 prefix and free loopback \
+         ports per run, `$DAEMON` the run's daemon):"
+    )?;
     writeln!(md)?;
     writeln!(md, "```sh no-run")?;
     match &a.commands {
@@ -274,26 +329,37 @@ fn run(a: Args) -> Result<()> {
     writeln!(
         md,
         "* **elastic**: the daemon's bundled model: `config/cases/male-uav`, scenario aeroelastic, 6 elastic \
-         modes (E01–E06), unsteady aerodynamics by rational-function approximation; the gyro is the plant's \
-         `imu` sensor (rates at the IMU node, elastic terms included). Bridge: `{}`",
+         modes (E01–E06), unsteady aerodynamics by rational-function approximation. Bridge: `{}`",
         a.elastic_ready.trim()
     )?;
     writeln!(
         md,
         "* **rigid**: `aeroplant assemble config/cases/male-uav --scenario flight-dynamics` (quasi-steady \
-         rigid body, no elastic modes). Bridge: `{}`",
+         rigid body, no elastic modes; it has the `imu` sensor outputs too, without elastic terms). Bridge: `{}`",
         a.rigid_ready.trim()
+    )?;
+    if one.is_some() {
+        writeln!(
+            md,
+            "* **E01 only**: `aeroplant assemble config/cases/male-uav --scenario aeroelastic --elastic 1`{}.",
+            a.e01_only_root.as_deref().map(|r| format!(" (its elastic:E01 root: {r} 1/s)")).unwrap_or_default()
+        )?;
+    }
+    writeln!(
+        md,
+        "* In every run the gyro is the plant's `imu` sensor (rates at the IMU, a fuselage node at \
+         (0.016, 0, −0.010) m near the c.g., elastic terms included where the model has elastic modes)."
     )?;
     writeln!(
         md,
         "* **turbulence**: `tests/fixtures/daemon/plant.toml` plus `[turbulence] model = \"dryden\", level = \
-         \"moderate\", altitude_m = 300` (MIL-F-8785C), the same seed in both runs{}.",
+         \"moderate\", altitude_m = 300` (MIL-F-8785C), the same seed in every run{}.",
         if a.turbulence.trim().is_empty() { String::new() } else { format!("; the daemon: `{}`", a.turbulence.trim()) }
     )?;
     writeln!(
         md,
         "* **sensor noise**: the bridge's MEMS gyro model (`tools/sitl/src/sensors.rs`): white noise σ = {:.2e} \
-         rad/s per sample at {fs:.0} Hz and a constant bias per axis, the same sensor seed in both runs. White \
+         rad/s per sample at {fs:.0} Hz and a constant bias per axis, the same sensor seed in every run. White \
          noise of that σ has the one-sided PSD 2σ²Δt = {} (rad/s)²/Hz (the horizontal line in the plot).",
         a.gyro_white_std,
         e(floor)
@@ -318,12 +384,11 @@ fn run(a: Args) -> Result<()> {
     writeln!(md)?;
     writeln!(
         md,
-        "Table values: **S(E01)** is the mean PSD over f₁/1.1 … 1.1 f₁ (9 log-spaced points); the \
+        "Table values: **S(f₁)** is the mean PSD over f₁/1.1 … 1.1 f₁ (9 log-spaced points); the \
          **neighbouring band** is the two flanks 0.4–0.6 f₁ and 1.67–2.5 f₁ (log-symmetric about f₁, each the \
-         mean of 9 points), and **peak ratio** = S(E01) / √(S(low flank) · S(high flank)): 1 for a spectrum \
-         that is locally a power law of any slope, above 1 for a peak. The E01 root is heavily damped \
-         (ζ = {zeta:.2}), so its peak is broad and the flanks still hold part of it: the ratio understates the \
-         mode rather than overstating it."
+         mean of 9 points), and **peak ratio** = S(f₁) / √(S(low flank) · S(high flank)): 1 for a spectrum \
+         that is locally a power law of any slope, above 1 for a peak at f₁, below 1 for a dip (or when the \
+         upper flank holds another mode's peak: E02/E03 at about 6 Hz sit just above it)."
     )?;
     writeln!(md)?;
     writeln!(md, "## E01 at the flight condition")?;
@@ -333,26 +398,30 @@ fn run(a: Args) -> Result<()> {
         "`aeroplant analyze config/cases/male-uav --scenario aeroelastic --elastic 6 --json`, named root \
          `elastic:E01` (the aeroelastic root at the case's 50 m/s, not the in-vacuo mode): λ = {:.4} ± {:.4}i \
          1/s, ωn = {wn:.3} rad/s, ζ = {zeta:.3}; damped frequency **f₁ = Im λ / 2π = {f_d:.3} Hz** (used below), \
-         natural frequency |λ|/2π = {f_n:.3} Hz{}.",
+         natural frequency |λ|/2π = {f_n:.3} Hz{}. With ζ = {zeta:.2} (aerodynamic damping; 0.02 structural) \
+         the mode's response is a broad hump, not a sharp line: its half-power width is about 2ζ f₁ = {:.1} Hz.",
         a.e01_re,
         a.e01_im,
         match a.e01_in_vacuo_hz {
             Some(f) => format!("; in vacuo {f:.3} Hz (`config/cases/male-uav/README.md`)"),
             None => String::new(),
-        }
+        },
+        2.0 * zeta * f_n
     )?;
     writeln!(md)?;
     writeln!(md, "## PSD at E01 (f₁ = {f_d:.3} Hz)")?;
     writeln!(md)?;
+    let one_cols = one.is_some();
     writeln!(
         md,
-        "| gyro axis | S(E01) elastic [(rad/s)²/Hz] | S(E01) rigid | elastic / rigid | peak ratio elastic | peak ratio rigid | S(E01) elastic / noise level |"
+        "| gyro axis | S(f₁) elastic [(rad/s)²/Hz] | S(f₁) rigid | elastic / rigid | peak ratio elastic | peak ratio rigid |{} S(f₁) elastic / noise level |",
+        if one_cols { " S(f₁) E01 only | E01 only / rigid | peak ratio E01 only |" } else { "" }
     )?;
-    writeln!(md, "|---|---:|---:|---:|---:|---:|---:|")?;
+    writeln!(md, "|---|---:|---:|---:|---:|---:|{}---:|", if one_cols { "---:|---:|---:|" } else { "" })?;
     for r in &rows {
         writeln!(
             md,
-            "| {} ({}){} | {} | {} | {:.1} | {:.2} | {:.2} | {:.0} |",
+            "| {} ({}){} | {} | {} | {:.2} | {:.2} | {:.2} |{} {:.0} |",
             r.name,
             r.label,
             if r.name == b.name { " **←**" } else { "" },
@@ -361,34 +430,69 @@ fn run(a: Args) -> Result<()> {
             r.el.s / r.ri.s,
             r.el.ratio(),
             r.ri.ratio(),
+            r.one.map(|o| format!(" {} | {:.2} | {:.2} |", e(o.s), o.s / r.ri.s, o.ratio())).unwrap_or_default(),
             r.el.s / floor
         )?;
     }
     writeln!(md)?;
     writeln!(md, "Neighbouring bands, (rad/s)²/Hz:")?;
     writeln!(md)?;
-    writeln!(md, "| gyro axis | elastic 0.4–0.6 f₁ | elastic 1.67–2.5 f₁ | rigid 0.4–0.6 f₁ | rigid 1.67–2.5 f₁ |")?;
-    writeln!(md, "|---|---:|---:|---:|---:|")?;
+    writeln!(
+        md,
+        "| gyro axis | elastic 0.4–0.6 f₁ | elastic 1.67–2.5 f₁ | rigid 0.4–0.6 f₁ | rigid 1.67–2.5 f₁ |{}",
+        if one_cols { " E01 only 0.4–0.6 f₁ | E01 only 1.67–2.5 f₁ |" } else { "" }
+    )?;
+    writeln!(md, "|---|---:|---:|---:|---:|{}", if one_cols { "---:|---:|" } else { "" })?;
     for r in &rows {
-        writeln!(md, "| {} | {} | {} | {} | {} |", r.name, e(r.el.lo), e(r.el.hi), e(r.ri.lo), e(r.ri.hi))?;
+        writeln!(
+            md,
+            "| {} | {} | {} | {} | {} |{}",
+            r.name,
+            e(r.el.lo),
+            e(r.el.hi),
+            e(r.ri.lo),
+            e(r.ri.hi),
+            r.one.map(|o| format!(" {} | {} |", e(o.lo), e(o.hi))).unwrap_or_default()
+        )?;
+    }
+    writeln!(md)?;
+    writeln!(md, "Where the elastic run's PSD exceeds the rigid run's most, 1–20 Hz, per axis:")?;
+    writeln!(md)?;
+    writeln!(
+        md,
+        "| gyro axis | frequency [Hz] | nearest aeroelastic root | PSD elastic | PSD rigid there | elastic / rigid |"
+    )?;
+    writeln!(md, "|---|---:|---|---:|---:|---:|")?;
+    for r in &rows {
+        writeln!(
+            md,
+            "| {} | {:.2} | {} | {} | {} | {:.0} |",
+            r.name,
+            r.peak.0,
+            nearest(r.peak.0),
+            e(r.peak.1),
+            e(r.peak_rigid),
+            r.peak.1 / r.peak_rigid
+        )?;
     }
     writeln!(md)?;
     writeln!(md, "![gyro PSD](gyro_psd.png)")?;
     writeln!(md)?;
     writeln!(
         md,
-        "The plot: top panel {} (the axis with the largest elastic peak ratio), then the other two axes; \
-         blue the elastic run, red the rigid run, green the E01 frequency f₁, magenta the white-noise level of the \
-         gyro model.",
-        b.name
+        "The plot: top panel {} (the axis with the largest elastic / rigid PSD at f₁), then the other two axes; \
+         blue the elastic run, red the rigid run{}, then the E01 frequency f₁ (vertical) and the white-noise \
+         level of the gyro model (horizontal).",
+        b.name,
+        if one_cols { ", green the E01-only run" } else { "" }
     )?;
     writeln!(md)?;
     writeln!(md, "## Sensor noise")?;
     writeln!(md)?;
     writeln!(
         md,
-        "The gyro noise level is {} (rad/s)²/Hz. Measured mean PSD over {:.1}–{:.1} Hz (far above the rigid \
-         and elastic dynamics): {}.",
+        "The gyro noise level is {} (rad/s)²/Hz. Measured mean PSD over {:.1}–{:.1} Hz: {}; the rigid run sits \
+         on the noise level there, the elastic one a little above it (the tails of the elastic modes).",
         e(floor),
         f_hi.0,
         f_hi.1,
@@ -399,34 +503,60 @@ fn run(a: Args) -> Result<()> {
     )?;
     writeln!(
         md,
-        "At f₁ the elastic {} PSD is {:.0}× ({:.1} dB above) that level, so the E01 peak stands well clear of \
-         the sensor noise{}.",
+        "At f₁ every run's {} PSD is far above that level (elastic {:.0}×, rigid {:.0}×, {:.0} and {:.0} dB): \
+         the noise hides nothing at E01. What hides E01 is the rigid-body response to the turbulence itself.",
         b.name,
         b.el.s / floor,
+        b.ri.s / floor,
         10.0 * (b.el.s / floor).log10(),
-        if b.el.s / floor > 10.0 { "" } else { " only marginally: a longer record or a quieter gyro would be needed" }
+        10.0 * (b.ri.s / floor).log10()
     )?;
     writeln!(md)?;
     writeln!(md, "## Conclusion")?;
     writeln!(md)?;
-    let shows = b.el.ratio() > 1.5 && b.el.s / b.ri.s > 2.0 && b.ri.ratio() < 1.2;
+    let peak = b.el.ratio() > 1.2;
     writeln!(
         md,
-        "{}: in the {} gyro, the PSD at f₁ = {f_d:.3} Hz is {} (rad/s)²/Hz with the elastic modes against {} \
-         without ({:.1}× more), and {:.2}× its neighbouring band in the elastic run against {:.2}× in the rigid \
-         run{}. {}",
-        if shows { "E01 is in the gyro PX4 receives" } else { "E01 does NOT show clearly" },
+        "In the {} gyro (where E01 shows most), the PSD at f₁ = {f_d:.3} Hz is {} (rad/s)²/Hz with the elastic \
+         modes against {} without: {:.2}× the rigid value{}. {}",
         b.name,
         e(b.el.s),
         e(b.ri.s),
         b.el.s / b.ri.s,
-        b.el.ratio(),
-        b.ri.ratio(),
-        if b.ri.ratio() < 1.2 { " (no peak there)" } else { "" },
+        if peak {
+            format!(", and {:.2}× its neighbouring band (rigid {:.2}×): a peak at E01", b.el.ratio(), b.ri.ratio())
+        } else {
+            format!(
+                ", but only {:.2}× its neighbouring band (rigid {:.2}×): no distinct peak at E01, a broad shoulder \
+                 where the elastic spectrum leaves the rigid one",
+                b.el.ratio(),
+                b.ri.ratio()
+            )
+        },
+        match b.one {
+            Some(o) => format!(
+                "E01 alone (the one-mode model) gives {:.2}× the rigid value at f₁, peak ratio {:.2}.",
+                o.s / b.ri.s,
+                o.ratio()
+            ),
+            None => String::new(),
+        }
+    )?;
+    writeln!(md)?;
+    writeln!(
+        md,
+        "The elastic terms the gyro carries are plain in the spectrum, but as the peaks of {}, not of E01: \
+         the IMU sits on the fuselage near the c.g., where the symmetric wing bending E01 (ζ = {zeta:.2}) \
+         rotates the structure little, while the fuselage bending and torsion modes rotate it directly. The \
+         other axes at f₁: {}",
+        rows.iter()
+            .map(|r| format!("{} {} ({:.0}× rigid)", r.name, nearest(r.peak.0), r.peak.1 / r.peak_rigid))
+            .collect::<Vec<_>>()
+            .join(", "),
         rows.iter()
             .filter(|r| r.name != b.name)
             .map(|r| format!(
-                "{}: elastic/rigid {:.1}, peak ratio {:.2} elastic, {:.2} rigid.",
+                "{} elastic / rigid {:.2}, peak ratio {:.2} elastic, {:.2} rigid.",
                 r.name,
                 r.el.s / r.ri.s,
                 r.el.ratio(),
@@ -435,18 +565,41 @@ fn run(a: Args) -> Result<()> {
             .collect::<Vec<_>>()
             .join(" ")
     )?;
+    if let Some(o) = b.one {
+        let p = &rows[0];
+        writeln!(md)?;
+        writeln!(
+            md,
+            "Not all of the elastic-vs-rigid difference is elastic: the rigid model is quasi-steady, the \
+             aeroelastic ones have unsteady (lag-state) aerodynamics. The E01-only run shows it: in {} its PSD at \
+             f₁ is {:.2}× the rigid value although the symmetric E01 does not drive {}; in {} it is {:.2}×. The \
+             ratio to the rigid model therefore mixes E01 with the change of aerodynamic model and does not \
+             measure E01's share of the {:.2}× in {} on its own.",
+            p.name,
+            p.one.map(|x| x.s / p.ri.s).unwrap_or(f64::NAN),
+            p.name,
+            b.name,
+            o.s / b.ri.s,
+            b.el.s / b.ri.s,
+            b.name
+        )?;
+    }
     std::fs::write(a.out.join("README.md"), &md)?;
     for r in &rows {
         println!(
-            "{}: S(E01) elastic {} rigid {} ratio {:.2}; peak ratio elastic {:.2} rigid {:.2}; high band elastic {} rigid {}",
+            "{}: S(E01) elastic {} rigid {} ratio {:.2}; peak ratio elastic {:.2} rigid {:.2}{}; high band elastic {} rigid {}; highest peak {:.2} Hz ({}) {:.0}x rigid",
             r.name,
             e(r.el.s),
             e(r.ri.s),
             r.el.s / r.ri.s,
             r.el.ratio(),
             r.ri.ratio(),
+            r.one.map(|o| format!("; E01 only {} ({:.2}x rigid, peak ratio {:.2})", e(o.s), o.s / r.ri.s, o.ratio())).unwrap_or_default(),
             e(r.el_high),
-            e(r.ri_high)
+            e(r.ri_high),
+            r.peak.0,
+            nearest(r.peak.0),
+            r.peak.1 / r.peak_rigid
         );
     }
     println!("noise level {}; wrote {}", e(floor), a.out.display());
