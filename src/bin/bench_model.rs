@@ -8,7 +8,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use aeroplant::analysis;
+use aeroplant::analysis::{self, flutter};
 use aeroplant::io::case::{load, Loaded};
 use aeroplant::io::matrices::load_matrices;
 use aeroplant::rfa::{self, FitOptions, GafTable, LagRule};
@@ -114,6 +114,28 @@ fn main() {
         }
     });
     println!("| 100-point velocity sweep (assembly + eigenvectors per point), aeroelastic 13 modes | 130 states | {:.1} ms | {:.2} ms/point |", t * 1e3, t * 10.0);
+    // The same sweep through `flutter::state_space_sweep` (trimmed points, naming, tracking),
+    // points solved on one thread and on every core, in this run.
+    let kind = flutter::SweepKind::Velocity { rho: case.flight.rho };
+    let speeds: Vec<f64> = (0..100).map(|i| 30.0 + 120.0 * i as f64 / 99.0).collect();
+    let points = flutter::sweep_points(&kind, &speeds).expect("points");
+    let sweep = |threads: usize| {
+        let o = flutter::TrackOptions { threads: Some(threads), ..Default::default() };
+        min_time(2, || flutter::state_space_sweep(&case, &prep, kind, &points, &o, &mut || {}).expect("sweep"))
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let ((t1, r1), (tn, rn)) = (sweep(1), sweep(cores));
+    assert_eq!(format!("{:?}", r1.crossings), format!("{:?}", rn.crossings), "the same crossings on any thread count");
+    println!(
+        "| flutter::state_space_sweep, 100 points, 1 thread | 130 states | {:.1} ms | {:.2} ms/point |",
+        t1 * 1e3,
+        t1 * 10.0
+    );
+    println!(
+        "| flutter::state_space_sweep, 100 points, {cores} threads | 130 states | {:.1} ms | {:.2}x the 1-thread sweep |",
+        tn * 1e3,
+        t1 / tn
+    );
     step_cost(&case_dir);
 }
 
