@@ -165,8 +165,20 @@ pub fn run<T: Transport>(
     let mut last_rx = Instant::now();
 
     let mut sent_usec = clock.tick();
-    send_state(v, s, &mut stream, &mut out, &mut sensors, &mut rep, ground_truth, sent_usec)?;
-    rep.end = loop {
+    // PX4 gone while the bridge writes to it ends the run as a closed connection does.
+    let gone = |e: &anyhow::Error| {
+        e.root_cause().downcast_ref::<std::io::Error>().is_some_and(|io| {
+            matches!(io.kind(), ErrorKind::ConnectionReset | ErrorKind::BrokenPipe | ErrorKind::ConnectionAborted)
+        })
+    };
+    if let Err(e) = send_state(v, s, &mut stream, &mut out, &mut sensors, &mut rep, ground_truth, sent_usec) {
+        if !gone(&e) {
+            return Err(e);
+        }
+        rep.end = "PX4 reset the connection".into();
+        return Ok(rep);
+    }
+    rep.end = 'run: loop {
         if stop.load(Ordering::Relaxed) {
             break "stopped (signal)".to_string();
         }
@@ -205,7 +217,14 @@ pub fn run<T: Transport>(
                     }
                     v.step(&about_trim)?;
                     sent_usec = clock.tick();
-                    send_state(v, s, &mut stream, &mut out, &mut sensors, &mut rep, ground_truth, sent_usec)?;
+                    if let Err(e) =
+                        send_state(v, s, &mut stream, &mut out, &mut sensors, &mut rep, ground_truth, sent_usec)
+                    {
+                        if gone(&e) {
+                            break 'run "PX4 reset the connection".to_string();
+                        }
+                        return Err(e);
+                    }
                 }
                 Px4Event::Actuators { .. } => rep.duplicates += 1,
                 _ => {}
