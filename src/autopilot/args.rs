@@ -168,14 +168,8 @@ impl BridgeArgs {
         let map_path = self.map.clone().unwrap_or_else(|| default_map(default_map_file));
         match self.transport {
             PlantTransport::Zenoh => {
-                let from = file.map_or_else(|| "the built-in defaults".to_string(), |f| f.display().to_string());
-                let z = &cfg.transports.zenoh;
-                let endpoint = match &self.zenoh_connect {
-                    Some(e) => e.clone(),
-                    None => z.listen.first().or(z.connect.first()).cloned().ok_or_else(|| {
-                        anyhow!("{from}: [transports.zenoh] has no listen or connect endpoint; give --zenoh-connect")
-                    })?,
-                };
+                let endpoint =
+                    crate::bridge::args::plant_endpoint(&cfg, file.as_deref(), self.zenoh_connect.as_deref())?;
                 let t = ZenohTransport::open(&cfg.plant_id, &ZenohOptions::client(&endpoint))
                     .map_err(|e| anyhow!("zenoh ({endpoint}): {e}"))?;
                 self.serve_on(t, timeout, step_s, home, &map_path, serve)

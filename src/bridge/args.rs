@@ -57,14 +57,7 @@ impl FoxgloveArgs {
         crate::daemon::check_zenoh_config(self.zenoh_config.as_deref())?;
         let o = Overrides { plant_id: self.plant_id.clone(), ..Overrides::default() };
         let (cfg, file) = crate::daemon::load_run_config(self.config.as_deref(), &o)?;
-        let from = file.map_or_else(|| "the built-in defaults".to_string(), |f| f.display().to_string());
-        let z = &cfg.transports.zenoh;
-        let endpoint = match &self.zenoh_connect {
-            Some(e) => e.clone(),
-            None => z.listen.first().or(z.connect.first()).cloned().ok_or_else(|| {
-                anyhow!("{from}: [transports.zenoh] has no listen or connect endpoint; give --zenoh-connect")
-            })?,
-        };
+        let endpoint = plant_endpoint(&cfg, file.as_deref(), self.zenoh_connect.as_deref())?;
         let mut zenoh = ZenohOptions::client(&endpoint);
         zenoh.config_file = self.zenoh_config.clone();
         zenoh.open_timeout = Duration::from_secs_f64(self.wait_s);
@@ -76,6 +69,24 @@ impl FoxgloveArgs {
             decimate: self.decimate,
         })
     }
+}
+
+/// The zenoh endpoint a client of the plant connects to: `flag` (`--zenoh-connect`), else the
+/// configuration's first listen endpoint, else its first connect endpoint. `file` names the
+/// configuration in the error (None: the built-in defaults).
+pub(crate) fn plant_endpoint(
+    cfg: &crate::config::PlantSpec,
+    file: Option<&std::path::Path>,
+    flag: Option<&str>,
+) -> Result<String> {
+    if let Some(e) = flag {
+        return Ok(e.to_string());
+    }
+    let z = &cfg.transports.zenoh;
+    z.listen.first().or(z.connect.first()).cloned().ok_or_else(|| {
+        let from = file.map_or_else(|| "the built-in defaults".to_string(), |f| f.display().to_string());
+        anyhow!("{from}: [transports.zenoh] has no listen or connect endpoint; give --zenoh-connect")
+    })
 }
 
 /// `aeroplant foxglove`: prints a ready line (`foxglove: ws://HOST:PORT ...`), serves until
