@@ -25,6 +25,11 @@
 //! Θ is the trim pitch attitude of the stability axes (γ0 = θ0 − α0); the inertias are
 //! rotated from body to stability axes by α0. Inputs are [δ (n_c), δ̇ (n_c), δ̈ (n_c)], the
 //! δ̈ columns being zero (no inertial coupling in a derivatives model).
+//!
+//! An engine ([`with_engine`]) adds the throttle after the surfaces: the body-axis force T d and
+//! its moment p × T d about the c.g., resolved on the stability axes x_s = (cos α0, 0, sin α0),
+//! z_s = (−sin α0, 0, cos α0), enter as X_δT, Z_δT, M_δT (and Y, L, N when the thrust line
+//! leaves the plane of symmetry), per unit throttle.
 
 use nalgebra::DMatrix;
 
@@ -111,6 +116,64 @@ pub fn longitudinal(d: &Derivatives, fc: &FlightCondition, r: &Reference, m: &Ma
         }
     }
     Classical { states: ["u", "w", "q", "theta"], a, b }
+}
+
+/// `long` and `lat` with the engine's throttle column inserted after the surfaces in each of
+/// the δ, δ̇, δ̈ blocks (only δ has terms); see the module doc.
+pub fn with_engine(
+    long: Classical,
+    lat: Classical,
+    t: &crate::model::Thrust,
+    d: &Derivatives,
+    fc: &FlightCondition,
+    r: &Reference,
+    m: &MassProps,
+) -> (Classical, Classical) {
+    let nc = d.controls.len();
+    let (sa, ca) = fc.alpha0_rad.sin_cos();
+    let f = t.direction_body.map(|x| x * t.max_n);
+    let p = t.point_body_m;
+    let mb = [p[1] * f[2] - p[2] * f[1], p[2] * f[0] - p[0] * f[2], p[0] * f[1] - p[1] * f[0]];
+    let (x_s, z_s) = (f[0] * ca + f[2] * sa, -f[0] * sa + f[2] * ca);
+    let (l_s, n_s) = (mb[0] * ca + mb[2] * sa, -mb[0] * sa + mb[2] * ca);
+    let grow = |c: Classical, col: [f64; 4]| {
+        let mut b = DMatrix::zeros(4, 3 * (nc + 1));
+        for blk in 0..3 {
+            for j in 0..nc {
+                b.column_mut(blk * (nc + 1) + j).copy_from(&c.b.column(blk * nc + j));
+            }
+        }
+        for (i, v) in col.iter().enumerate() {
+            b[(i, nc)] = *v;
+        }
+        Classical { b, ..c }
+    };
+    // Longitudinal: the ẇ row is divided by 1 − Z_ẇ, q̇ takes M_ẇ ẇ.
+    let v = fc.v;
+    let q_s = fc.q() * r.s.expect("S");
+    let c2v = r.c_ref / (2.0 * v);
+    let zwd = -d.cl_alphadot * c2v * q_s / (m.m * v);
+    let mwd = d.cm_alphadot * c2v * q_s * r.c_ref / (v * m.iyy);
+    let zd = z_s / m.m / (1.0 - zwd);
+    let long = grow(long, [x_s / m.m, zd, mb[1] / m.iyy + mwd * zd, 0.0]);
+    // Lateral: the β̇ row is divided by V − Y_β̇; primed L′, N′ with L′_β̇, N′_β̇ on β̇.
+    let span = r.b_span.expect("b_span");
+    let b2v = span / (2.0 * v);
+    let (ixx, izz, ixz) = stability_inertia(m, fc.alpha0_rad);
+    let (i1, i2) = (ixz / ixx, ixz / izz);
+    let den_i = 1.0 - i1 * i2;
+    let lp = |lv: f64, nv: f64| (lv + i1 * nv) / den_i;
+    let np = |lv: f64, nv: f64| (nv + i2 * lv) / den_i;
+    let coef_l = |c: f64| q_s * span * c / ixx;
+    let coef_n = |c: f64| q_s * span * c / izz;
+    let lbd = lp(coef_l(d.cl_betadot * b2v), coef_n(d.cn_betadot * b2v));
+    let nbd = np(coef_l(d.cl_betadot * b2v), coef_n(d.cn_betadot * b2v));
+    let ybd = q_s * d.cy_betadot * b2v / m.m;
+    let yd = f[1] / m.m / (v - ybd);
+    let ld = lp(l_s / ixx, n_s / izz) + lbd * yd;
+    let nd = np(l_s / ixx, n_s / izz) + nbd * yd;
+    let lat = grow(lat, [yd, ld, nd, 0.0]);
+    (long, lat)
 }
 
 /// Lateral-directional (β, p, r, φ).

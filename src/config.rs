@@ -23,6 +23,7 @@
 //! | `state_decimation` | publish every N-th step, ≥ 1 | 1 |
 //! | `[realtime]` | `sched_fifo`, `priority` (1–99), `mlockall`, `cpu` | on ([`DEFAULT_SCHED_FIFO`]), 80, off ([`DEFAULT_MLOCKALL`]), none |
 //! | `[actuators.default]`, `[actuators.<surface>]` | `order` (2\|3), `bandwidth_rad_s`, `a0`/`a1`/`a2` (order 3), `zeta` (order 2), `min_rad`, `max_rad`, `rate_rad_s`, `trim_rad` | order 3, 20 rad/s Butterworth, ±0.349 rad, 1.047 rad/s, 0 |
+//! | `[engine]` | the throttle channel of a model with an engine (`[thrust]` in its case): `lag_s` > 0, `trim_throttle`, `min_throttle`, `max_throttle` (0 ≤ min < max ≤ 1, trim within) | the case's lag, the trim throttle of the model's condition, 0, 1 |
 //! | `[watchdog]` | `timeout_ms` > 0, `policy` `hold-last` \| `return-to-trim` \| `zero` | 100, return-to-trim |
 //! | `[divergence]` | `max_state_norm` > 0 | 1e6 |
 //! | `[recording]` | `csv`, `mcap` (paths), `ring_capacity` (rows) | none, none, 8192 |
@@ -106,6 +107,7 @@ struct RawConfig {
     state_decimation: Option<i64>,
     realtime: Option<RawRealtime>,
     actuators: Option<BTreeMap<String, RawActuator>>,
+    engine: Option<RawEngine>,
     watchdog: Option<RawWatchdog>,
     divergence: Option<RawDivergence>,
     recording: Option<RawRecording>,
@@ -137,6 +139,15 @@ struct RawActuator {
     max_rad: Option<f64>,
     rate_rad_s: Option<f64>,
     trim_rad: Option<f64>,
+}
+
+#[derive(Debug, Deserialize, Default, Clone)]
+#[serde(deny_unknown_fields)]
+struct RawEngine {
+    lag_s: Option<f64>,
+    trim_throttle: Option<f64>,
+    min_throttle: Option<f64>,
+    max_throttle: Option<f64>,
 }
 
 #[derive(Debug, Deserialize, Default, Clone)]
@@ -219,11 +230,50 @@ pub struct TransportSettings {
     pub iceoryx2_enabled: bool,
 }
 
-/// Actuator settings: the default spec and the merged per-surface overrides.
+/// Actuator settings: the default spec and the merged per-surface overrides, and the engine's.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ActuatorSettings {
     pub default: ActuatorSpec,
     pub per_surface: BTreeMap<String, ActuatorSpec>,
+    pub engine: EngineSettings,
+}
+
+/// `[engine]`: the throttle channel's actuator, a first-order lag (see
+/// [`crate::plant::actuator`]) in throttle (fraction of full thrust). `None`: the model's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EngineSettings {
+    pub lag_s: Option<f64>,
+    pub trim_throttle: Option<f64>,
+    pub min_throttle: f64,
+    pub max_throttle: f64,
+}
+
+impl Default for EngineSettings {
+    fn default() -> Self {
+        EngineSettings {
+            lag_s: None,
+            trim_throttle: None,
+            min_throttle: d::THROTTLE_MIN,
+            max_throttle: d::THROTTLE_MAX,
+        }
+    }
+}
+
+impl EngineSettings {
+    /// The throttle's actuator for a model whose engine is `t`. Its rate limit is the lag's
+    /// fastest rate, a full-range step: (max − min)/τ (a first-order state has no rate to clamp).
+    pub fn spec(&self, t: &crate::statespace::ThrustInput) -> ActuatorSpec {
+        let lag_s = self.lag_s.unwrap_or(t.lag_s);
+        ActuatorSpec {
+            dynamics: ActuatorDynamics::FirstOrder { tau_s: lag_s },
+            limits: ActuatorLimits {
+                min: self.min_throttle,
+                max: self.max_throttle,
+                rate: (self.max_throttle - self.min_throttle) / lag_s,
+            },
+            trim: self.trim_throttle.unwrap_or(t.trim_throttle),
+        }
+    }
 }
 
 /// The validated configuration.
@@ -644,6 +694,34 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantSpec, 
         per_surface.insert(name.clone(), actuator_spec(&ctx, &sec, &merge(&raw_default, o))?);
     }
 
+    let en = raw.engine.unwrap_or_default();
+    let sec = Some("engine");
+    let engine = EngineSettings {
+        lag_s: en.lag_s.map(|v| positive(&ctx, sec, "lag_s", v)).transpose()?,
+        trim_throttle: en.trim_throttle.map(|v| finite(&ctx, sec, "trim_throttle", v)).transpose()?,
+        min_throttle: finite(&ctx, sec, "min_throttle", en.min_throttle.unwrap_or(d::THROTTLE_MIN))?,
+        max_throttle: finite(&ctx, sec, "max_throttle", en.max_throttle.unwrap_or(d::THROTTLE_MAX))?,
+    };
+    if !(0.0 <= engine.min_throttle && engine.min_throttle < engine.max_throttle && engine.max_throttle <= 1.0) {
+        return Err(ctx.err(
+            sec,
+            "max_throttle",
+            format!(
+                "must satisfy 0 <= min_throttle < max_throttle <= 1, got {} and {}",
+                engine.min_throttle, engine.max_throttle
+            ),
+        ));
+    }
+    if let Some(t) = engine.trim_throttle {
+        if !(engine.min_throttle..=engine.max_throttle).contains(&t) {
+            return Err(ctx.err(
+                sec,
+                "trim_throttle",
+                format!("must lie within [{}, {}], got {t}", engine.min_throttle, engine.max_throttle),
+            ));
+        }
+    }
+
     let wd = raw.watchdog.unwrap_or_default();
     let sec = Some("watchdog");
     let timeout_ms = positive(&ctx, sec, "timeout_ms", wd.timeout_ms.unwrap_or(d::WATCHDOG_TIMEOUT_MS))?;
@@ -731,7 +809,7 @@ fn validate(raw: RawConfig, ctx: Ctx<'_>, base_dir: &Path) -> Result<PlantSpec, 
         allow_unstable: raw.allow_unstable.unwrap_or(d::ALLOW_UNSTABLE),
         state_decimation,
         realtime,
-        actuators: ActuatorSettings { default, per_surface },
+        actuators: ActuatorSettings { default, per_surface, engine },
         watchdog,
         max_state_norm,
         recording,
@@ -794,18 +872,31 @@ impl PlantSpec {
             .map_err(|e| ctx.err(Some(section), "", e.to_string()))
     }
 
-    /// One actuator spec per surface (override if present, else the default). An override for a
-    /// surface the model does not have is an error naming the section.
-    pub fn actuator_specs(&self, surfaces: &[String]) -> Result<Vec<ActuatorSpec>, ConfigError> {
+    /// One actuator spec per channel of `model`: per surface the override if present, else the
+    /// default; for the engine's throttle the `[engine]` settings over the model's lag and trim
+    /// throttle. An override for a surface the model does not have is an error naming the
+    /// section.
+    pub fn actuator_specs(&self, model: &ContinuousModel) -> Result<Vec<ActuatorSpec>, ConfigError> {
+        let throttle = model.thrust.as_ref().map(|_| crate::model::THROTTLE_CHANNEL);
+        let surfaces: Vec<String> = model.surfaces.iter().filter(|s| Some(s.as_str()) != throttle).cloned().collect();
         let ctx = Ctx { file: &self.source, flags: Vec::new() };
         if let Some(name) = self.actuators.per_surface.keys().find(|k| !surfaces.contains(k)) {
-            return Err(ctx.err(
-                Some(&format!("actuators.{name}")),
-                "",
-                format!("no surface '{name}' in the model (surfaces: {})", surfaces.join(", ")),
-            ));
+            let why = if Some(name.as_str()) == throttle {
+                "the engine's throttle is set in [engine] (lag_s, trim_throttle, min_throttle, max_throttle)"
+                    .to_string()
+            } else {
+                format!("no surface '{name}' in the model (surfaces: {})", surfaces.join(", "))
+            };
+            return Err(ctx.err(Some(&format!("actuators.{name}")), "", why));
         }
-        Ok(surfaces.iter().map(|s| *self.actuators.per_surface.get(s).unwrap_or(&self.actuators.default)).collect())
+        Ok(model
+            .surfaces
+            .iter()
+            .map(|s| match (&model.thrust, Some(s.as_str()) == throttle) {
+                (Some(t), true) => self.actuators.engine.spec(t),
+                _ => *self.actuators.per_surface.get(s).unwrap_or(&self.actuators.default),
+            })
+            .collect())
     }
 
     pub fn plant_options(&self) -> PlantOptions {
@@ -826,7 +917,7 @@ impl PlantSpec {
 
     /// Builds the discrete plant for `model` with this configuration.
     pub fn build_plant(&self, model: &ContinuousModel) -> Result<DiscretePlant, BuildError> {
-        let specs = self.actuator_specs(&model.surfaces)?;
+        let specs = self.actuator_specs(model)?;
         Ok(DiscretePlant::new(model, &specs, self.plant_options())?)
     }
 }

@@ -81,6 +81,10 @@ pub const ACTUATOR_MAX_RAD: f64 = 0.349_065_850_398_865_9;
 pub const ACTUATOR_RATE_RAD_S: f64 = 1.047_197_551_196_597_6;
 /// Trim deflection of the command coordinates, rad.
 pub const ACTUATOR_TRIM_RAD: f64 = 0.0;
+/// The engine's throttle range (`[engine]`): a fraction of full thrust, idle to full.
+pub const THROTTLE_MIN: f64 = 0.0;
+/// See [`THROTTLE_MIN`].
+pub const THROTTLE_MAX: f64 = 1.0;
 
 /// Watchdog timeout, ms: 100 control periods of a 1 kHz controller, and above the scheduling
 /// jitter of a loaded host, so a live controller never trips it.

@@ -52,6 +52,8 @@ pub enum DynamicsSetup {
     Third { a0: f64, a1: f64, a2: f64 },
     /// Second order ωn² / (s² + 2ζωn s + ωn²), ωn = `bandwidth_rad_s`.
     Second { bandwidth_rad_s: f64, zeta: f64 },
+    /// First order 1/(τ s + 1), τ = `lag_s` (the engine's throttle).
+    First { lag_s: f64 },
 }
 
 /// One surface's actuator in the setup file.
@@ -78,6 +80,7 @@ impl ActuatorSetup {
             }
             ActuatorDynamics::ThirdOrder { a0, a1, a2 } => DynamicsSetup::Third { a0, a1, a2 },
             ActuatorDynamics::SecondOrder { wn, zeta } => DynamicsSetup::Second { bandwidth_rad_s: wn, zeta },
+            ActuatorDynamics::FirstOrder { tau_s } => DynamicsSetup::First { lag_s: tau_s },
         };
         Self {
             surface: surface.to_string(),
@@ -96,6 +99,7 @@ impl ActuatorSetup {
             }
             DynamicsSetup::Third { a0, a1, a2 } => ActuatorDynamics::ThirdOrder { a0, a1, a2 },
             DynamicsSetup::Second { bandwidth_rad_s, zeta } => ActuatorDynamics::second_order(bandwidth_rad_s, zeta),
+            DynamicsSetup::First { lag_s } => ActuatorDynamics::FirstOrder { tau_s: lag_s },
         };
         ActuatorSpec {
             dynamics,
@@ -192,6 +196,7 @@ pub enum ActuatorField {
     Min,
     Max,
     Rate,
+    Lag,
 }
 
 impl ActuatorField {
@@ -205,6 +210,7 @@ impl ActuatorField {
             Self::Min => "min_rad",
             Self::Max => "max_rad",
             Self::Rate => "rate_rad_s",
+            Self::Lag => "lag_s",
         }
     }
 
@@ -216,6 +222,7 @@ impl ActuatorField {
             Self::A1 => "1/s2",
             Self::A2 => "1/s",
             Self::Min | Self::Max => "rad",
+            Self::Lag => "s",
         }
     }
 
@@ -230,6 +237,7 @@ impl ActuatorField {
             (Self::Min, _) => "lower position limit (absolute deflection)",
             (Self::Max, _) => "upper position limit (absolute deflection)",
             (Self::Rate, _) => "rate limit",
+            (Self::Lag, _) => "engine time constant (first order)",
         }
     }
 
@@ -240,6 +248,7 @@ impl ActuatorField {
             DynamicsSetup::Butterworth3 { .. } => &[Bandwidth, Min, Max, Rate],
             DynamicsSetup::Third { .. } => &[A0, A1, A2, Min, Max, Rate],
             DynamicsSetup::Second { .. } => &[Bandwidth, Zeta, Min, Max, Rate],
+            DynamicsSetup::First { .. } => &[Lag, Min, Max, Rate],
         }
     }
 }
@@ -272,6 +281,7 @@ impl Param {
                     (ActuatorField::A0, DynamicsSetup::Third { a0, .. }) => a0,
                     (ActuatorField::A1, DynamicsSetup::Third { a1, .. }) => a1,
                     (ActuatorField::A2, DynamicsSetup::Third { a2, .. }) => a2,
+                    (ActuatorField::Lag, DynamicsSetup::First { lag_s }) => lag_s,
                     _ => f64::NAN,
                 }
             }
@@ -294,6 +304,7 @@ impl Param {
                     (ActuatorField::A0, DynamicsSetup::Third { a0, .. }) => *a0 = v,
                     (ActuatorField::A1, DynamicsSetup::Third { a1, .. }) => *a1 = v,
                     (ActuatorField::A2, DynamicsSetup::Third { a2, .. }) => *a2 = v,
+                    (ActuatorField::Lag, DynamicsSetup::First { lag_s }) => *lag_s = v,
                     _ => {}
                 }
             }

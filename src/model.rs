@@ -142,6 +142,40 @@ pub struct Mode {
     pub damping_zeta: Option<f64>,
 }
 
+/// The engine (`[thrust]`): a thrust of `throttle · max_n` along `direction_body` through
+/// `point_body_m`, reached through a first-order lag. It adds one input channel, named
+/// [`THROTTLE_CHANNEL`], after the control surfaces (see [`crate::unified::thrust`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Thrust {
+    /// Thrust at full throttle (throttle = 1), N (held constant with speed and altitude).
+    pub max_n: f64,
+    /// A point of the thrust line, body axes from the c.g. (x forward, y right, z down), m.
+    pub point_body_m: [f64; 3],
+    /// Unit vector of the thrust, body axes.
+    pub direction_body: [f64; 3],
+    /// Engine time constant τ of throttle_actual/throttle_cmd = 1/(τ s + 1), s.
+    pub lag_s: f64,
+    /// A `[[sensors]]` point whose mode shapes carry the thrust into the elastic modes (the
+    /// engine mount); without it the thrust acts on the rigid-body modes only.
+    pub shape: Option<String>,
+}
+
+impl Thrust {
+    /// The throttle of steady flight on the flight path of `fc`: the thrust component along the
+    /// velocity balances the drag and the weight's component along the path,
+    /// `T0 (d · x_s) = q S CD0 + m g sin γ0`, with x_s = (cos α0, 0, sin α0) the velocity
+    /// direction in body axes and CD0 the trim drag coefficient. The lift balance is the case's
+    /// (its CL0); the thrust's normal component is taken as part of it.
+    pub fn trim_throttle(&self, fc: &FlightCondition, s_ref: f64, cd0: f64, mass_kg: f64) -> f64 {
+        let along = self.direction_body[0] * fc.alpha0_rad.cos() + self.direction_body[2] * fc.alpha0_rad.sin();
+        let needed_n = fc.q() * s_ref * cd0 + mass_kg * fc.g * fc.gamma0_rad().sin();
+        needed_n / (along * self.max_n)
+    }
+}
+
+/// Name of the throttle input channel (the protocol's).
+pub use aeroplant_proto::outputs::THROTTLE_CHANNEL;
+
 /// Names of the six unit rigid-body modes, in the order the formulation requires.
 pub const RIGID_MODE_NAMES: [&str; 6] = ["Tx", "Ty", "Tz", "Rx", "Ry", "Rz"];
 
@@ -167,6 +201,8 @@ pub struct Case {
     pub aero: Option<AeroSpec>,
     /// `[[sensors]]` (their mode shapes: [`Structure::sensors`]).
     pub sensors: Vec<SensorSpec>,
+    /// `[thrust]`: the engine, when the case has one.
+    pub thrust: Option<Thrust>,
     /// SHA-256 of the case's input files (manifest, derivatives, referenced matrices), hex.
     pub content_hash: String,
 }
@@ -181,6 +217,16 @@ impl Case {
     pub fn has_unit_rigid_modes(&self) -> bool {
         self.modes.len() >= 6
             && self.modes[..6].iter().zip(RIGID_MODE_NAMES).all(|(m, n)| m.kind == ModeKind::Rigid && m.name == n)
+    }
+
+    /// The model's command channels: the control surfaces, then the throttle when the case has
+    /// an engine.
+    pub fn channels(&self) -> Vec<String> {
+        let mut c = self.surfaces.clone();
+        if self.thrust.is_some() {
+            c.push(THROTTLE_CHANNEL.to_string());
+        }
+        c
     }
 }
 

@@ -80,6 +80,22 @@ pub struct ContinuousModel {
     /// `aeroelastic`).
     pub scenario: String,
     pub trim: Trim,
+    /// The engine's channel, when the model has one: the last of `surfaces`, named
+    /// [`crate::model::THROTTLE_CHANNEL`] (see [`crate::unified::thrust`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thrust: Option<ThrustInput>,
+}
+
+/// What the plant needs of the engine channel: its lag (the actuator of the channel) and the
+/// trim throttle (the channel's trim command) at this model's flight condition.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ThrustInput {
+    /// Thrust at full throttle, N.
+    pub max_n: f64,
+    /// Engine time constant, s.
+    pub lag_s: f64,
+    /// Throttle of steady flight at the model's trim, in (0, 1].
+    pub trim_throttle: f64,
 }
 
 impl ContinuousModel {

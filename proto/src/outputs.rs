@@ -41,6 +41,12 @@ pub fn modal_rate(mode: usize) -> String {
     format!("eta_dot_{mode}")
 }
 
+/// Name of the engine's command channel, after the surfaces in `Info.surfaces` when the model
+/// has an engine: its command and its `delta_throttle` output are the throttle, a fraction of
+/// full thrust in [0, 1] (unit `"1"`, not rad; the `*_rad` fields of its `SurfaceInfo` carry
+/// that fraction).
+pub const THROTTLE_CHANNEL: &str = "throttle";
+
 /// Name of the actual deflection of `surface`: `delta_<surface>`.
 pub fn surface_deflection(surface: &str) -> String {
     format!("delta_{surface}")

@@ -40,10 +40,12 @@
 //! altitude (the start condition's altitude minus the NED down position), the magnetometer
 //! from a stated field, GPS from the geodetic position about the home.
 //!
-//! # Surface commands
+//! # Surface and throttle commands
 //! Autopilot outputs map to deflections **about the plant's trim** (`Info.flight`'s trim
-//! deflections): a neutral output (PX4 0, ArduPilot's PWM trim) holds the trim. The tables are
-//! in `config/sitl/`.
+//! deflections): a neutral output (PX4 0, ArduPilot's PWM trim) holds the trim. The throttle
+//! is absolute (PX4's motor 0…1, ArduPilot's throttle PWM from min to max) and drives the
+//! plant's engine channel when the model has one (a case with `[thrust]`). The tables are in
+//! `config/sitl/`.
 
 pub mod ardupilot;
 pub mod args;
@@ -63,11 +65,15 @@ use crate::disturbance::isa;
 
 /// Autopilot outputs → deflections about trim, in the plant's surface order: a table of
 /// [`aeroplant_sitl::mapping`] (`config/sitl/`) whose surfaces are the plant's (a plant surface
-/// the table leaves out stays at trim).
+/// the table leaves out stays at trim). The table's throttle, absolute (0…1), becomes the
+/// plant's throttle channel about its trim throttle; without one in the table (or while the
+/// autopilot's throttle output is not configured) the plant's engine holds its trim throttle.
 pub struct SurfaceMap {
     mapping: Mapping,
     /// Plant index of each of the table's surfaces.
     to_plant: Vec<usize>,
+    /// The plant's throttle channel and its trim throttle (from `Info.flight`).
+    throttle: Option<(usize, f64)>,
     scratch: Vec<f64>,
 }
 
@@ -83,28 +89,56 @@ impl SurfaceMap {
         if to_plant.contains(&usize::MAX) {
             bail!("{}: a surface is not one of the plant's ({})", path.display(), names.join(", "));
         }
-        Ok(SurfaceMap { scratch: vec![0.0; to_plant.len()], mapping, to_plant })
+        let plant_throttle = names.iter().position(|n| *n == aeroplant_proto::outputs::THROTTLE_CHANNEL);
+        let throttle = match (mapping.table().throttle, plant_throttle) {
+            (Some(t), None) => bail!(
+                "{}: [throttle] channel {}: the plant has no engine (a case with [thrust] gives one)",
+                path.display(),
+                t.channel
+            ),
+            (Some(_), Some(i)) => {
+                let trim =
+                    info.flight.as_ref().and_then(|f| f.trim_deflections_rad.get(i).copied()).ok_or_else(|| {
+                        anyhow!(
+                            "the plant's Info has no trim throttle (its model artifact is older: assemble it again)"
+                        )
+                    })?;
+                Some((i, trim))
+            }
+            (None, _) => None,
+        };
+        Ok(SurfaceMap { scratch: vec![0.0; to_plant.len()], mapping, to_plant, throttle })
     }
 
-    fn scatter(&self, out: &mut [f64]) {
+    /// Whether the table flies the plant's throttle.
+    pub fn flies_throttle(&self) -> bool {
+        self.throttle.is_some()
+    }
+
+    fn scatter(&self, throttle: Option<f64>, out: &mut [f64]) {
         out.fill(0.0);
         for (&i, &d) in self.to_plant.iter().zip(&self.scratch) {
             out[i] = d;
         }
+        if let (Some((i, trim)), Some(t)) = (self.throttle, throttle) {
+            out[i] = t - trim;
+        }
     }
 
-    /// PX4's actuator outputs (−1…1) → `out` (plant order, about trim). An error (a non-finite
-    /// control) leaves `out` as it was.
+    /// PX4's actuator outputs (servos −1…1, motor 0…1) → `out` (plant order, about trim). An
+    /// error (a non-finite control) leaves `out` as it was.
     pub fn px4(&mut self, controls: &[f32; PX4_CHANNELS], out: &mut [f64]) -> Result<(), MapError> {
         self.mapping.map_px4(controls, &mut self.scratch)?;
-        self.scatter(out);
+        let throttle = self.mapping.throttle_px4(controls)?;
+        self.scatter(throttle, out);
         Ok(())
     }
 
     /// ArduPilot's PWM outputs (µs) → `out` (plant order, about trim).
     pub fn pwm(&mut self, pwm_us: &[u16], out: &mut [f64]) -> Result<(), MapError> {
         self.mapping.map_pwm(pwm_us, &mut self.scratch)?;
-        self.scatter(out);
+        let throttle = self.mapping.throttle_pwm(pwm_us)?;
+        self.scatter(throttle, out);
         Ok(())
     }
 }

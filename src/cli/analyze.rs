@@ -74,18 +74,22 @@ pub fn analyze_json(case_dir: &Path, args: &ModelArgs) -> Result<Value> {
     };
     let fd = scenario == Scenario::FlightDynamics;
     if let (true, Some(mut rec), Some(d), Some(m)) = (fd, recover::recover(asm), &derivatives, &case.mass) {
-        // The classical equations have the surfaces as inputs: keep the surface channels of
-        // [v, v̇, v̈] (the gust channels, when the model has them, follow the surfaces in each).
-        let (nc, nch) = (case.surfaces.len(), asm.model.n_channels());
+        // The classical equations have the surfaces (and the engine's throttle) as inputs: keep
+        // those channels of [v, v̇, v̈] (the gust channels, when the model has them, follow them
+        // in each).
+        let (nc, nch) = (case.channels().len(), asm.model.n_channels());
         let sel: Vec<usize> = (0..3).flat_map(|q| (0..nc).map(move |j| q * nch + j)).collect();
         rec.b_long = rec.b_long.select_columns(&sel);
         rec.b_lat = rec.b_lat.select_columns(&sel);
         let model_inputs: Vec<&crate::statespace::Signal> = sel.iter().map(|&i| &asm.model.inputs[i]).collect();
         let long = closed_form::longitudinal(d, &flight, &case.reference, m);
         let lat = closed_form::lateral(d, &flight, &case.reference, m);
+        let (long, lat) = match &case.thrust {
+            Some(t) => closed_form::with_engine(long, lat, t, d, &flight, &case.reference, m),
+            None => (long, lat),
+        };
         // Control-surface inertia (MHC) adds δ̈ columns that a derivatives model cannot have;
         // the identity is then checked on the δ and δ̇ columns only.
-        let nc = case.surfaces.len();
         let has_mc = res.structure.m_c.iter().any(|&x| x != 0.0);
         let ncols = if has_mc { 2 * nc } else { 3 * nc };
         let cmp = recover::compare_columns(&rec, &long, &lat, ncols);

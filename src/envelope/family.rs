@@ -39,6 +39,9 @@ pub struct CaseCore {
     pub derivatives: Option<Derivatives>,
     pub modes: Vec<Mode>,
     pub surfaces: Vec<String>,
+    /// The engine (`[thrust]`), when the case has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thrust: Option<crate::model::Thrust>,
     pub content_hash: String,
 }
 
@@ -52,6 +55,7 @@ impl CaseCore {
             derivatives: case.derivatives.clone(),
             modes: case.modes.clone(),
             surfaces: case.surfaces.clone(),
+            thrust: case.thrust.clone(),
             content_hash: case.content_hash.clone(),
         }
     }
@@ -70,6 +74,7 @@ impl CaseCore {
             structure: None,
             aero: None,
             sensors: Vec::new(),
+            thrust: self.thrust.clone(),
             content_hash: self.content_hash.clone(),
         }
     }

@@ -20,8 +20,8 @@ use thiserror::Error;
 use super::matrices::{load_matrices, MatrixError};
 use crate::conventions::AeroSign;
 use crate::model::{
-    Case, CaseMatrices, ControlDerivatives, Derivatives, FlightCondition, MassProps, Mode, ModeKind, Reference,
-    RIGID_MODE_NAMES,
+    Case, CaseMatrices, ControlDerivatives, Derivatives, FlightCondition, MassProps, Mode, ModeKind, Reference, Thrust,
+    RIGID_MODE_NAMES, THROTTLE_CHANNEL,
 };
 
 /// A case-loading error. `Display` is one line naming the file and the offending key.
@@ -70,6 +70,19 @@ struct RawManifest {
     modes: Option<Vec<RawMode>>,
     controls: Option<Vec<RawControl>>,
     sensors: Option<Vec<RawSensor>>,
+    thrust: Option<RawThrust>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawThrust {
+    max_n: Option<f64>,
+    point_body_m: Option<Vec<f64>>,
+    direction_body: Option<Vec<f64>>,
+    lag_s: Option<f64>,
+    shape: Option<String>,
+    #[allow(dead_code)]
+    description: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -635,6 +648,12 @@ fn validate_case(
         None
     };
 
+    let thrust = raw
+        .thrust
+        .as_ref()
+        .map(|t| validate_thrust(&ck, t, &surfaces, &sensors, derivatives.as_ref(), mass.as_ref(), &reference, &flight))
+        .transpose()?;
+
     let case = Case {
         dir: dir.to_path_buf(),
         name: raw.model.name.clone(),
@@ -648,9 +667,90 @@ fn validate_case(
         structure,
         aero,
         sensors,
+        thrust,
         content_hash: String::new(),
     };
     Ok((case, hasher))
+}
+
+/// `[thrust]`: the engine. The trim throttle (which balances the trim drag, see
+/// [`Thrust::trim_throttle`]) must lie in (0, 1], so the case needs its derivatives and mass.
+#[allow(clippy::too_many_arguments)]
+fn validate_thrust(
+    ck: &Check,
+    t: &RawThrust,
+    surfaces: &[String],
+    sensors: &[SensorSpec],
+    derivatives: Option<&Derivatives>,
+    mass: Option<&MassProps>,
+    reference: &Reference,
+    flight: &FlightCondition,
+) -> Result<Thrust, CaseError> {
+    let sec = "thrust";
+    let max_n = ck.positive(sec, "max_n", t.max_n)?;
+    let lag_s = ck.positive(sec, "lag_s", t.lag_s)?;
+    let three = |key: &str, v: &Option<Vec<f64>>, default: [f64; 3]| -> Result<[f64; 3], CaseError> {
+        match v {
+            None => Ok(default),
+            Some(v) => {
+                let a: [f64; 3] = v
+                    .as_slice()
+                    .try_into()
+                    .map_err(|_| ck.err(sec, key, format!("must have 3 components, got {}", v.len())))?;
+                for x in a {
+                    ck.finite(sec, key, x)?;
+                }
+                Ok(a)
+            }
+        }
+    };
+    let point_body_m = three("point_body_m", &t.point_body_m, [0.0; 3])?;
+    let d = three("direction_body", &t.direction_body, [1.0, 0.0, 0.0])?;
+    let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    if norm == 0.0 {
+        return Err(ck.err(sec, "direction_body", "must not be the zero vector"));
+    }
+    let direction_body = [d[0] / norm, d[1] / norm, d[2] / norm];
+    if surfaces.iter().any(|s| s == THROTTLE_CHANNEL) {
+        return Err(ck.err(
+            sec,
+            "max_n",
+            format!("a control surface is named '{THROTTLE_CHANNEL}', the name of the engine's channel"),
+        ));
+    }
+    if let Some(name) = &t.shape {
+        if !sensors.iter().any(|s| &s.name == name) {
+            let known: Vec<&str> = sensors.iter().map(|s| s.name.as_str()).collect();
+            return Err(ck.err(
+                sec,
+                "shape",
+                format!(
+                    "'{name}' is not a [[sensors]] name ({})",
+                    if known.is_empty() { "none".into() } else { known.join(", ") }
+                ),
+            ));
+        }
+    }
+    let thrust = Thrust { max_n, point_body_m, direction_body, lag_s, shape: t.shape.clone() };
+    let (Some(der), Some(m), Some(s_ref)) = (derivatives, mass, reference.s) else {
+        return Err(ck.err(
+            sec,
+            "max_n",
+            "an engine needs derivatives.toml and [mass]: its trim throttle balances the trim drag",
+        ));
+    };
+    let trim = thrust.trim_throttle(flight, s_ref, der.cd0, m.m);
+    if !(trim > 0.0 && trim <= 1.0) {
+        return Err(ck.err(
+            sec,
+            "max_n",
+            format!(
+                "the trim throttle is {trim:.4} ({:.1} N of {max_n} N balance the trim drag): it must lie in (0, 1]",
+                trim * max_n
+            ),
+        ));
+    }
+    Ok(thrust)
 }
 
 fn validate_sensors(

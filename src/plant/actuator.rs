@@ -22,6 +22,12 @@
 //!   The combined system ([`crate::plant::discrete`]) carries that feedthrough into the model's
 //!   δ̈ input columns (B_δ̈ · ωn² lands in the combined B matrix, D_δ̈ · ωn² in the combined D).
 //!
+//! * **First order (the engine)**: δ/δ_cmd = 1/(τ s + 1), state x = [δ]. δ̇ = (δ_cmd − δ)/τ is
+//!   a feedthrough output; δ̈ would need the command's own rate, so this model is only for a
+//!   channel without δ̇ or δ̈ terms in the model (the throttle: thrust acts through δ alone;
+//!   [`crate::plant::discrete::combine`] refuses it on any other channel). Its rate limit
+//!   clamps nothing (δ̇ is not a state); the position limits clamp δ.
+//!
 //! # Limits: a saturation of the discrete actuator state
 //!
 //! The limits are **not** part of the linear model (the ZOH transition matrix is exact only for
@@ -52,6 +58,8 @@ pub enum ActuatorDynamics {
     ThirdOrder { a0: f64, a1: f64, a2: f64 },
     /// ωn² / (s² + 2ζωn s + ωn²); states δ, δ̇; δ̈ is a feedthrough output.
     SecondOrder { wn: f64, zeta: f64 },
+    /// 1/(τ s + 1) (an engine's lag); state δ; δ̇ is a feedthrough output.
+    FirstOrder { tau_s: f64 },
 }
 
 impl Default for ActuatorDynamics {
@@ -84,11 +92,12 @@ impl ActuatorDynamics {
         Self::SecondOrder { wn, zeta }
     }
 
-    /// Number of states (3 or 2).
+    /// Number of states (3, 2 or 1).
     pub fn order(&self) -> usize {
         match self {
             Self::ThirdOrder { .. } => 3,
             Self::SecondOrder { .. } => 2,
+            Self::FirstOrder { .. } => 1,
         }
     }
 
@@ -120,6 +129,12 @@ impl ActuatorDynamics {
                 }
                 Ok(())
             }
+            Self::FirstOrder { tau_s } => {
+                if !tau_s.is_finite() || tau_s <= 0.0 {
+                    return Err(format!("lag_s: must be > 0, got {tau_s}"));
+                }
+                Ok(())
+            }
         }
     }
 
@@ -143,6 +158,17 @@ impl ActuatorDynamics {
                     // δ̈ = −ωn² δ − 2ζωn δ̇ + ωn² δ_cmd: the state equation, with feedthrough.
                     c: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-w2, -c1, 0.0]],
                     d: [0.0, 0.0, w2],
+                }
+            }
+            Self::FirstOrder { tau_s } => {
+                let w = 1.0 / tau_s;
+                ActuatorStateSpace {
+                    order: 1,
+                    a: [[-w, 0.0, 0.0], [0.0; 3], [0.0; 3]],
+                    b: [w, 0.0, 0.0],
+                    // δ̇ = (δ_cmd − δ)/τ; δ̈ (without the command's rate) = −δ̇/τ.
+                    c: [[1.0, 0.0, 0.0], [-w, 0.0, 0.0], [w * w, 0.0, 0.0]],
+                    d: [0.0, w, -w * w],
                 }
             }
         }
@@ -242,6 +268,10 @@ impl ActuatorClamp {
         } else if d < self.lo {
             x[o] = self.lo;
             hit = true;
+        }
+        if self.order == 1 {
+            // δ̇ is not a state of the first-order model: nothing else to clamp.
+            return hit;
         }
         let at_hi = x[o] >= self.hi;
         let at_lo = x[o] <= self.lo;

@@ -46,6 +46,7 @@ use nalgebra::linalg::balancing::{balance_parlett_reinsch, unbalance};
 use nalgebra::{Complex, DMatrix};
 
 use super::actuator::{ActuatorClamp, ActuatorSpec};
+use crate::model::THROTTLE_CHANNEL;
 use crate::statespace::{ContinuousModel, Signal, Trim};
 
 /// Tolerance on the discrete spectral radius: ρ(Φ) ≤ 1 + this is accepted as stable (a
@@ -96,6 +97,8 @@ pub struct CombinedSystem {
     /// The model's trim: its stability axes, in which the unstable roots are named.
     pub trim: Trim,
     pub actuators: Vec<ActuatorSpec>,
+    /// The engine's throttle channel (index into `surfaces`), when the model has one.
+    pub throttle: Option<usize>,
     /// Index of each actuator's δ state; δ̇ (and δ̈) follow.
     pub actuator_offsets: Vec<usize>,
     /// Number of actuator states (they come first).
@@ -169,8 +172,22 @@ pub fn combine(model: &ContinuousModel, actuators: &[ActuatorSpec]) -> Result<Co
     if actuators.len() != nc {
         return Err(PlantError::ActuatorCount { expected: nc, got: actuators.len() });
     }
-    for (s, spec) in model.surfaces.iter().zip(actuators) {
+    for (i, (s, spec)) in model.surfaces.iter().zip(actuators).enumerate() {
         spec.validate().map_err(|reason| PlantError::Actuator { surface: s.clone(), reason })?;
+        if spec.dynamics.order() == 1 {
+            // δ̈ of a first-order lag misses the command's own rate: only for a channel whose δ̇
+            // and δ̈ reach nothing (the throttle).
+            let rate_terms = [1, 2].iter().any(|&q| {
+                let col = q * nch + i;
+                model.b.column(col).iter().chain(model.d.column(col).iter()).any(|&x| x != 0.0)
+            });
+            if rate_terms {
+                return Err(PlantError::Actuator {
+                    surface: s.clone(),
+                    reason: "a first-order actuator (an engine lag) needs a channel without rate or acceleration terms in the model (the throttle); this one has them".into(),
+                });
+            }
+        }
         let name = aeroplant_proto::outputs::surface_deflection(s);
         if model.outputs.iter().any(|o| o.name == name) {
             return Err(PlantError::Model(format!("model already has an output named '{name}'")));
@@ -271,7 +288,11 @@ pub fn combine(model: &ContinuousModel, actuators: &[ActuatorSpec]) -> Result<Co
     c.view_mut((ny + nc, 0), (ng, n)).copy_from(&cd[0].rows(nc, ng));
 
     let mut outputs: Vec<Signal> = model.outputs[..n_core].to_vec();
-    outputs.extend(model.surfaces.iter().map(|s| Signal::new(aeroplant_proto::outputs::surface_deflection(s), "rad")));
+    let throttle = model.thrust.as_ref().and_then(|_| model.surfaces.iter().position(|s| s == THROTTLE_CHANNEL));
+    outputs.extend(model.surfaces.iter().enumerate().map(|(i, s)| {
+        let unit = if Some(i) == throttle { "1" } else { "rad" };
+        Signal::new(aeroplant_proto::outputs::surface_deflection(s), unit)
+    }));
     outputs.extend(model.outputs[n_core..n_core + nso].iter().cloned());
     outputs.extend(model.gusts.iter().map(|g| Signal::labelled(g.clone(), "rad", "gust angle")));
 
@@ -299,6 +320,7 @@ pub fn combine(model: &ContinuousModel, actuators: &[ActuatorSpec]) -> Result<Co
         d = d2;
     }
     Ok(CombinedSystem {
+        throttle,
         a,
         b,
         c,
@@ -1032,6 +1054,7 @@ impl DiscretePlant {
                     coefficients: match a.dynamics {
                         Dy::ThirdOrder { a0, a1, a2 } => vec![a0, a1, a2],
                         Dy::SecondOrder { wn, zeta } => vec![wn, zeta],
+                        Dy::FirstOrder { tau_s } => vec![tau_s],
                     },
                     min_rad: a.limits.min,
                     max_rad: a.limits.max,

@@ -154,6 +154,7 @@ pub fn synthetic_aircraft(n_modes: usize, n_lags: usize, surfaces: &[&str], seed
                 theta0_rad: 0.05,
                 g_m_s2: 9.80665,
             },
+            thrust: None,
         },
         eigenvalues: eig,
     }
@@ -184,5 +185,6 @@ pub fn model_from_matrices(a: DMatrix<f64>, b: DMatrix<f64>, c: DMatrix<f64>, d:
             theta0_rad: 0.0,
             g_m_s2: 9.80665,
         },
+        thrust: None,
     }
 }

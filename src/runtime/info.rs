@@ -33,9 +33,10 @@ pub fn protocol_info(plant: &DiscretePlant, plant_id: &str, mode: Mode, model_ha
             .surfaces()
             .iter()
             .zip(plant.actuators())
-            .map(|(s, a)| SurfaceInfo {
+            .enumerate()
+            .map(|(i, (s, a))| SurfaceInfo {
                 name: s.clone(),
-                unit: "rad".into(),
+                unit: if plant.combined().throttle == Some(i) { "1" } else { "rad" }.into(),
                 min_rad: a.limits.min,
                 max_rad: a.limits.max,
                 rate_limit_rad_s: a.limits.rate,

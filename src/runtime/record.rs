@@ -9,7 +9,8 @@
 //!
 //! # Formats
 //!
-//! * **CSV**: one header line `step_index,sim_time_s [s],cmd:<surface> [rad]…,<output> [unit]…`
+//! * **CSV**: one header line `step_index,sim_time_s [s],cmd:<surface> [rad]…,<output> [unit]…` (`cmd:throttle [1]`
+//!   for the engine's channel)
 //!   (name, a space, the unit in brackets), then one line per row. Floats are written in Rust's
 //!   shortest round-trip form, so the CSV reproduces the f64 values bit for bit.
 //! * **MCAP** (uncompressed chunks, with summary/index): the plant's Foxglove channels
@@ -193,8 +194,10 @@ impl RowWriter {
         if let Some(p) = csv {
             let mut f = BufWriter::new(File::create(p).map_err(io_err(p))?);
             let mut h = String::from("step_index,sim_time_s [s]");
-            for s in &layout.surfaces {
-                let _ = write!(h, ",cmd:{s} [rad]");
+            for (k, s) in layout.surfaces.iter().enumerate() {
+                // The channel's unit: rad for a surface, 1 for the engine's throttle.
+                let unit = layout.info.surfaces.get(k).map_or("rad", |i| i.unit.as_str());
+                let _ = write!(h, ",cmd:{s} [{unit}]");
             }
             for o in &layout.outputs {
                 let _ = write!(h, ",{} [{}]", o.name, o.unit);

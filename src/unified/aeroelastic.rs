@@ -490,8 +490,9 @@ pub struct Parts<'a> {
 
 /// Substitute the derivatives `d` (at the trim of `fc`) into `parts.aero_fit` and assemble at
 /// `fc`: the one assembly every flight condition goes through (the case's own, a sweep point,
-/// `--at`, a plant moving through its envelope). Returns the model, the aerodynamics it used and
-/// the invariance correction.
+/// `--at`, a plant moving through its envelope). Returns the model, the aerodynamics it used
+/// (with the engine's channel, when the case has one: [`super::thrust::with_engine`]) and the
+/// invariance correction.
 pub fn finish_parts(
     case: &Case,
     parts: Parts<'_>,
@@ -507,7 +508,13 @@ pub fn finish_parts(
                 Some(aero.enforce_rigid_invariance(fc.theta0_rad, fc.gamma0_rad(), case.reference.b_semichord));
         }
     }
-    let assembled = super::build_at(case, fc, parts.scenario, parts.mode_idx, parts.structure, &aero)?;
+    let assembled = match super::thrust::with_engine(case, fc.q(), parts.mode_idx, parts.structure, &aero) {
+        Some((structure, with_engine)) => {
+            aero = with_engine;
+            super::build_at(case, fc, d, parts.scenario, parts.mode_idx, &structure, &aero)?
+        }
+        None => super::build_at(case, fc, d, parts.scenario, parts.mode_idx, parts.structure, &aero)?,
+    };
     Ok((assembled, aero, invariance))
 }
 
@@ -540,10 +547,18 @@ pub fn finish_with(
     d: Option<&crate::model::Derivatives>,
 ) -> Result<AssemblyResult, PipelineError> {
     let (assembled, aero, invariance) = finish_parts(case, prep.parts(), fc, d)?;
+    // The structure over the model's channels (the engine's M_c column is zero).
+    let structure = match case.thrust {
+        Some(_) => Structure {
+            m_c: prep.structure.m_c.clone().insert_column(case.surfaces.len(), 0.0),
+            ..prep.structure.clone()
+        },
+        None => prep.structure.clone(),
+    };
     Ok(AssemblyResult {
         assembled,
         mode_idx: prep.mode_idx.clone(),
-        structure: prep.structure.clone(),
+        structure,
         aero,
         rfa: Some(prep.rfa.clone()),
         report: Some(prep.report.clone()),

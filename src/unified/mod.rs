@@ -22,6 +22,7 @@
 
 pub mod aeroelastic;
 pub mod derivatives;
+pub mod thrust;
 pub mod trim;
 
 use nalgebra::{DMatrix, DVector};
@@ -327,13 +328,17 @@ pub fn build(
     s: &Structure,
     aero: &AeroMatrices,
 ) -> Result<Assembled, AssemblyError> {
-    build_at(case, &case.flight, scenario, mode_idx, s, aero)
+    build_at(case, &case.flight, case.derivatives.as_ref(), scenario, mode_idx, s, aero)
 }
 
-/// As [`build`], at another flight condition (V, ρ, trim) than the case's: flutter sweeps.
+/// As [`build`], at another flight condition (V, ρ, trim) than the case's: flutter sweeps,
+/// a plant moving through its envelope. `d` are the derivatives at `fc`'s trim (the trim drag
+/// sets the engine's trim throttle). For a case with an engine, `s` and `aero` carry its
+/// channel already ([`thrust::with_engine`] at `fc`'s dynamic pressure).
 pub fn build_at(
     case: &Case,
     fc: &crate::model::FlightCondition,
+    d: Option<&crate::model::Derivatives>,
     scenario: Scenario,
     mode_idx: &[usize],
     s: &Structure,
@@ -354,27 +359,46 @@ pub fn build_at(
             ),
         });
     }
-    let (a, b) =
-        modal_state_space(s, aero, pt).ok_or_else(|| AssemblyError::SingularMass { case: case.name.clone() })?;
     let na = aero.n_lag();
-    let nc = case.surfaces.len();
+    let ns_surfaces = case.surfaces.len();
     let ng = aero.gusts.len();
+    // The channels: the surfaces, the engine's throttle (its columns placed by
+    // `thrust::with_engine`), the gust axes.
+    let channels = case.channels();
+    let nc = channels.len();
     let nch = nc + ng;
     if s.m_c.ncols() != nch || aero.a0c.ncols() != nch {
         return Err(AssemblyError::Dimension {
             case: case.name.clone(),
             what: format!(
-                "{nc} surfaces and {ng} gust axes, but M_c has {} and A0c {} columns",
+                "{ns_surfaces} surfaces{} and {ng} gust axes, but M_c has {} and A0c {} columns",
+                if case.thrust.is_some() { ", the throttle" } else { "" },
                 s.m_c.ncols(),
                 aero.a0c.ncols()
             ),
         });
     }
-    let ns = 2 * n + na;
     let mode_names: Vec<String> = mode_idx.iter().map(|&i| case.modes[i].name.clone()).collect();
     let mode_kinds: Vec<ModeKind> = mode_idx.iter().map(|&i| case.modes[i].kind).collect();
     let generalized_mass: Vec<f64> = (0..n).map(|i| s.m[(i, i)]).collect();
     let unit_rigid = case.has_unit_rigid_modes() && mode_idx.len() >= 6 && mode_idx[..6] == [0, 1, 2, 3, 4, 5];
+    let thrust_input = match (&case.thrust, d.or(case.derivatives.as_ref()), &case.mass, case.reference.s) {
+        (Some(t), Some(d), Some(m), Some(s_ref)) => Some(crate::statespace::ThrustInput {
+            max_n: t.max_n,
+            lag_s: t.lag_s,
+            trim_throttle: t.trim_throttle(fc, s_ref, d.cd0, m.m),
+        }),
+        (Some(_), ..) => {
+            return Err(AssemblyError::Unsupported {
+                case: case.name.clone(),
+                what: "an engine needs the derivatives and [mass] (its trim throttle balances the trim drag)".into(),
+            })
+        }
+        _ => None,
+    };
+    let (a, b) =
+        modal_state_space(s, aero, pt).ok_or_else(|| AssemblyError::SingularMass { case: case.name.clone() })?;
+    let ns = 2 * n + na;
 
     let mut states = Vec::with_capacity(ns);
     for (nm, &i) in mode_names.iter().zip(mode_idx) {
@@ -388,8 +412,11 @@ pub fn build_at(
     }
     let mut inputs = Vec::with_capacity(3 * nch);
     let gust_names: Vec<String> = aero.gusts.iter().map(|g| g.name().to_string()).collect();
-    for (suffix, unit) in [("delta", "rad"), ("deltadot", "rad/s"), ("deltaddot", "rad/s^2")] {
-        for sname in &case.surfaces {
+    for (suffix, unit, throttle_unit) in
+        [("delta", "rad", "1"), ("deltadot", "rad/s", "1/s"), ("deltaddot", "rad/s^2", "1/s^2")]
+    {
+        for (k, sname) in channels.iter().enumerate() {
+            let unit = if k < ns_surfaces { unit } else { throttle_unit };
             inputs.push(Signal::new(format!("{suffix}:{sname}"), unit));
         }
         for gname in &gust_names {
@@ -468,7 +495,7 @@ pub fn build_at(
         states,
         inputs,
         outputs,
-        surfaces: case.surfaces.clone(),
+        surfaces: channels,
         gusts: gust_names,
         n_sensor_outputs,
         scenario: scenario.name().to_string(),
@@ -481,6 +508,7 @@ pub fn build_at(
             theta0_rad: fc.theta0_rad,
             g_m_s2: fc.g,
         },
+        thrust: thrust_input,
     };
     Ok(Assembled {
         model,
@@ -579,7 +607,11 @@ pub fn assemble_flight_dynamics(case: &Case) -> Result<Assembled, AssemblyError>
     let rigid = derivatives::rigid_aero(d, &case.flight, &case.reference, mass);
     let mut aero = AeroMatrices::zeros(6, case.surfaces.len());
     aero.substitute_rigid(&rigid);
-    build(case, Scenario::FlightDynamics, &[0, 1, 2, 3, 4, 5], &s, &aero)
+    let idx = [0, 1, 2, 3, 4, 5];
+    match thrust::with_engine(case, case.flight.q(), &idx, &s, &aero) {
+        Some((s, aero)) => build(case, Scenario::FlightDynamics, &idx, &s, &aero),
+        None => build(case, Scenario::FlightDynamics, &idx, &s, &aero),
+    }
 }
 
 /// Assemble a scenario. Without aero tables only `flight-dynamics` is available; the RFA

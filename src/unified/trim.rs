@@ -35,7 +35,7 @@
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::model::{Case, Derivatives};
+use crate::model::{Case, Derivatives, Thrust};
 
 /// Surfaces whose |Cm_δ| is at least this fraction of the largest trim pitch.
 pub const PITCH_TRIM_FRACTION: f64 = 0.5;
@@ -59,6 +59,33 @@ pub struct TrimLaw {
     pub pitch_surfaces: Vec<String>,
     /// How the trim is made, one line.
     pub method: String,
+    /// The engine's trim throttle, when the case has an engine (see [`ThrottleLaw`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub throttle: Option<ThrottleLaw>,
+}
+
+/// The trim throttle at any condition: [`Thrust::trim_throttle`] with the trim's α0 and CD0 at
+/// that dynamic pressure (the flight path, hence γ0, stays the case's). Its trim deflection is
+/// the throttle minus the case's own trim throttle, after the surfaces' in
+/// [`Trim::delta_rad`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ThrottleLaw {
+    pub thrust: Thrust,
+    pub s_ref_m2: f64,
+    pub mass_kg: f64,
+    pub g_m_s2: f64,
+    pub gamma0_rad: f64,
+    /// The trim throttle at the case's own condition.
+    pub throttle_case: f64,
+}
+
+impl ThrottleLaw {
+    /// The trim throttle at dynamic pressure `q_pa` with the trim's `alpha0_rad` and `cd0`.
+    pub fn throttle(&self, q_pa: f64, alpha0_rad: f64, cd0: f64) -> f64 {
+        let d = &self.thrust.direction_body;
+        let along = d[0] * alpha0_rad.cos() + d[2] * alpha0_rad.sin();
+        (q_pa * self.s_ref_m2 * cd0 + self.mass_kg * self.g_m_s2 * self.gamma0_rad.sin()) / (along * self.thrust.max_n)
+    }
 }
 
 /// The trim at one condition.
@@ -68,7 +95,8 @@ pub struct Trim {
     pub theta0_rad: f64,
     pub cl0: Option<f64>,
     pub cd0: f64,
-    /// Trim deflections relative to the case's trim (the plant's δ = 0), rad, per surface.
+    /// Trim deflections relative to the case's trim (the plant's δ = 0), rad, per surface; then
+    /// the throttle's change from the case's trim throttle when the case has an engine.
     pub delta_rad: Vec<f64>,
 }
 
@@ -104,6 +132,17 @@ impl TrimLaw {
     pub fn new(case: &Case) -> Self {
         let fc = &case.flight;
         let nc = case.surfaces.len();
+        let throttle = match (&case.thrust, &case.derivatives, &case.mass, case.reference.s) {
+            (Some(t), Some(d), Some(m), Some(s_ref)) => Some(ThrottleLaw {
+                thrust: t.clone(),
+                s_ref_m2: s_ref,
+                mass_kg: m.m,
+                g_m_s2: fc.g,
+                gamma0_rad: fc.gamma0_rad(),
+                throttle_case: t.trim_throttle(fc, s_ref, d.cd0, m.m),
+            }),
+            _ => None,
+        };
         let base = TrimLaw {
             q_case_pa: fc.q(),
             alpha0_case_rad: fc.alpha0_rad,
@@ -115,6 +154,7 @@ impl TrimLaw {
             delta_per_cl: vec![0.0; nc],
             pitch_surfaces: Vec::new(),
             method: "no derivatives: the case's trim attitude at every condition".into(),
+            throttle,
         };
         let Some(d) = &case.derivatives else { return base };
         Self::from_derivatives(base, d, &case.surfaces)
@@ -171,20 +211,30 @@ impl TrimLaw {
         }
     }
 
-    /// α0 and θ0 at `q`, and the trim deflections into `delta_rad` (one per surface);
-    /// allocation-free.
+    /// Trim deflections per trim: one per surface, then the throttle's when the case has an
+    /// engine.
+    pub fn n_channels(&self) -> usize {
+        self.delta_per_cl.len() + usize::from(self.throttle.is_some())
+    }
+
+    /// α0 and θ0 at `q`, and the trim deflections into `delta_rad` (one per surface, then the
+    /// throttle's: [`Self::n_channels`]); allocation-free.
     pub fn attitude_into(&self, q_pa: f64, delta_rad: &mut [f64]) -> (f64, f64) {
         let dcl = self.delta_cl(q_pa);
         for (o, k) in delta_rad.iter_mut().zip(&self.delta_per_cl) {
             *o = k * dcl + 0.0;
         }
         let da = self.alpha_per_cl * dcl;
-        (self.alpha0_case_rad + da, self.theta0_case_rad + da)
+        let alpha0 = self.alpha0_case_rad + da;
+        if let (Some(t), Some(o)) = (&self.throttle, delta_rad.get_mut(self.delta_per_cl.len())) {
+            *o = t.throttle(q_pa, alpha0, self.cd0_case + self.cd_per_cl * dcl) - t.throttle_case;
+        }
+        (alpha0, self.theta0_case_rad + da)
     }
 
     /// The trim at `q`.
     pub fn at(&self, q_pa: f64) -> Trim {
-        let mut delta = vec![0.0; self.delta_per_cl.len()];
+        let mut delta = vec![0.0; self.n_channels()];
         let (alpha0_rad, theta0_rad) = self.attitude_into(q_pa, &mut delta);
         let dcl = self.delta_cl(q_pa);
         Trim {
@@ -265,6 +315,7 @@ mod tests {
             delta_per_cl: vec![0.0; d.controls.len()],
             pitch_surfaces: Vec::new(),
             method: String::new(),
+            throttle: None,
         };
         let names: Vec<String> = d.controls.iter().map(|c| c.surface.clone()).collect();
         TrimLaw::from_derivatives(base, d, &names)

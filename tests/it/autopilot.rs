@@ -20,6 +20,9 @@ const STEPS: u64 = 15_000;
 /// rad: about 1.5° of bank and of pitch error (measured: see the test output).
 const ROLL_BOUND_RAD: f64 = 0.026;
 const PITCH_BOUND_RAD: f64 = 0.026;
+/// Mean airspeed error over the last 10 s of a 2 m/s speed step flown on the throttle, m/s
+/// (the mocks' PI speed hold, time constant about 7 s, in moderate turbulence).
+const SPEED_BOUND_M_S: f64 = 0.5;
 /// The bundled case's trim pitch attitude (2°): the mocks' pitch reference.
 const THETA0: &str = "0.03490658503988659";
 
@@ -99,6 +102,9 @@ fn px4_mock_flies_a_minute_in_lockstep_and_a_killed_px4_stops_the_plant() {
     assert!(line.contains(&format!("{STEPS} steps")), "{line}");
     assert!(line.contains("dropped: 0 bad checksums, 0 unknown messages"), "{line}");
     assert!(line.contains("0 duplicate actuator messages, 0 non-finite controls"), "{line}");
+    // The speed hold on PX4's motor output keeps the trim speed.
+    let tail = v["mean_speed_err_tail"].as_f64().unwrap();
+    assert!(tail.abs() < SPEED_BOUND_M_S, "airspeed over the last 10 s: mean error {tail} m/s");
 
     // Killed half way through a second flight: the bridge stops, the plant holds its state.
     let b = bridge("px4", &n, port, &["--keep-state"]);
@@ -128,7 +134,7 @@ fn ardupilot_mock_flies_a_minute_in_lockstep_and_bad_packets_are_dropped() {
     let v = mock(
         "mock_ardupilot.py",
         port,
-        &["--duration-s", &SECONDS.to_string(), "--bad-packets", "6", "--theta-ref", THETA0],
+        &["--duration-s", &SECONDS.to_string(), "--bad-packets", "6", "--theta-ref", THETA0, "--v-ref-offset", "2"],
     );
     let line = summary(b);
     eprintln!("mock ArduPilot: {v}\nbridge: {line}");
@@ -141,6 +147,12 @@ fn ardupilot_mock_flies_a_minute_in_lockstep_and_bad_packets_are_dropped() {
     assert!(roll < ROLL_BOUND_RAD && pitch < PITCH_BOUND_RAD, "attitude held: |φ| ≤ {roll}, |Δθ| ≤ {pitch}");
     assert!(line.contains(&format!("{STEPS} steps")), "{line}");
     assert!(line.contains("dropped: 6 of the wrong size or magic, 0 of another frame rate"), "{line}");
+    // The mock's speed hold flies a 2 m/s speed step on the throttle (SERVO5 → the engine).
+    let tail = v["mean_speed_err_tail"].as_f64().unwrap();
+    let (v_ref, thr) = (v["v_ref"].as_f64().unwrap(), v["throttle_last"].as_f64().unwrap());
+    assert!((v_ref - 52.0).abs() < 1e-6, "the reference: the trim speed + 2 m/s ({v_ref})");
+    assert!(tail.abs() < SPEED_BOUND_M_S, "airspeed over the last 10 s: mean error {tail} m/s");
+    assert!(thr > 0.479 + 0.01, "more throttle than the trim's for 2 m/s more ({thr})");
     let _ = stop_daemon(d, libc::SIGINT);
     crate::harness::remove_global_mgmt(&n.prefix);
     let _ = std::fs::remove_file(cfg);

@@ -38,8 +38,9 @@ fn json_has_documented_shape() {
         assert_eq!(a.len(), 4);
         assert!(a.iter().all(|r| r.as_array().unwrap().len() == 4));
         let b = v[plane]["B"].as_array().unwrap();
-        assert_eq!(b[0].as_array().unwrap().len(), 12); // 4 surfaces × (δ, δ̇, δ̈)
-        assert_eq!(v[plane]["inputs"].as_array().unwrap().len(), 12);
+        // 4 surfaces and the engine's throttle × (δ, δ̇, δ̈)
+        assert_eq!(b[0].as_array().unwrap().len(), 15);
+        assert_eq!(v[plane]["inputs"].as_array().unwrap().len(), 15);
     }
     assert!(v["closed_form_max_rel_diff"].as_f64().unwrap() < 1e-10);
 }

@@ -25,6 +25,10 @@ fn compare(case: &Case) -> ClosedFormComparison {
     let m = case.mass.as_ref().unwrap();
     let long = closed_form::longitudinal(d, &case.flight, &case.reference, m);
     let lat = closed_form::lateral(d, &case.flight, &case.reference, m);
+    let (long, lat) = match &case.thrust {
+        Some(t) => closed_form::with_engine(long, lat, t, d, &case.flight, &case.reference, m),
+        None => (long, lat),
+    };
     recover::compare(&rec, &long, &lat)
 }
 
@@ -138,6 +142,7 @@ fn random_case(seed: u64) -> Case {
         structure: None,
         aero: None,
         sensors: Vec::new(),
+        thrust: None,
         content_hash: String::new(),
     }
 }

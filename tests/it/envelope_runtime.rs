@@ -34,12 +34,14 @@ fn setup() -> Setup {
     Setup { loaded, built }
 }
 
-fn acts() -> [ActuatorSpec; 4] {
-    [ActuatorSpec::default(); 4]
+/// The built-in actuators of `model`'s channels (the surfaces' default, the engine's lag).
+fn acts(model: &aeroplant::statespace::ContinuousModel) -> Vec<ActuatorSpec> {
+    aeroplant::config::load_or_builtin(None, &Default::default()).unwrap().actuator_specs(model).unwrap()
 }
 
 fn plant(s: &Setup) -> DiscretePlant {
-    DiscretePlant::new(&s.built.result.assembled.model, &acts(), PlantOptions::new(DT)).unwrap()
+    let model = &s.built.result.assembled.model;
+    DiscretePlant::new(model, &acts(model), PlantOptions::new(DT)).unwrap()
 }
 
 /// 0.2 s at the case's condition, then a ramp to 53 m/s and 300 m in one second.
@@ -73,7 +75,7 @@ fn the_scheduled_plant_at_a_condition_is_the_plant_assembled_there() {
     };
     let at = spec::build(&s.loaded, &opts.validate().unwrap()).unwrap();
     let trim = &at.at.as_ref().unwrap().trim;
-    let mut a = acts();
+    let mut a = acts(&s.built.result.assembled.model);
     for (x, d) in a.iter_mut().zip(&trim.delta_rad) {
         x.trim += d;
     }
@@ -338,7 +340,7 @@ fn the_envelope_model_flutters_where_pk_says() {
     // The stability policy along the way: past the crossing the model is refused, naming the
     // root, unless allow_unstable; then taking it over warns once for that root.
     let model = &built.result.assembled.model;
-    let plant = DiscretePlant::new(model, &acts(), PlantOptions::new(DT)).unwrap();
+    let plant = DiscretePlant::new(model, &acts(model), PlantOptions::new(DT)).unwrap();
     let start = aeroplant::envelope::driver::start_condition(model);
     let mut driver = aeroplant::envelope::EnvelopeDriver::new(Arc::new(built.family.clone()), &plant, start).unwrap();
     let past = |v: f64| PointSpec { v_m_s: v, air: Air::Case }.resolve(&loaded.case.flight).unwrap();

@@ -52,6 +52,7 @@ fn case(names: &[&str], b: f64) -> Case {
         structure: None,
         aero: None,
         sensors: Vec::new(),
+        thrust: None,
         content_hash: String::new(),
     }
 }

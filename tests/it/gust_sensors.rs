@@ -65,7 +65,8 @@ fn a_steady_uniform_gust_acts_as_the_measured_alpha_and_beta_derivatives() {
     ] {
         let b = built(&l, sc, ne);
         let ae = &b.result.aero;
-        let nc = c.surfaces.len();
+        // The gust columns follow the channels: the surfaces and the engine's throttle.
+        let nc = c.channels().len();
         assert_eq!(ae.gusts.len(), 2, "{}", sc.name());
         let scale = w_col.iter().chain(&v_col).fold(0.0f64, |m, x| m.max(x.abs()));
         for i in 0..6 {

@@ -39,6 +39,7 @@ mod runtime_config;
 mod runtime_modes;
 mod runtime_record;
 mod textbook_navion;
+mod thrust;
 mod transfer_identity;
 mod transport_conformance;
 mod typical_section;

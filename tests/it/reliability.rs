@@ -38,6 +38,10 @@ const CHILD: &str = "AEROPLANT_TEST_CHILD";
 /// RSS must not compete with the load test's two plants and forty clients.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+/// The bundled model's channels are its four surfaces and the engine's throttle: the tests'
+/// commands hold the throttle about the case's trim throttle (0.479).
+const THROTTLE: f64 = 0.5;
+
 fn serial() -> std::sync::MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|p| p.into_inner())
 }
@@ -108,7 +112,7 @@ fn child_controller() {
     };
     let d: f64 = v("AEROPLANT_TEST_DEFL").parse().unwrap();
     let mut c = boxed(&kind, &n);
-    let u = [d, d, 0.0, 0.0];
+    let u = [d, d, 0.0, 0.0, THROTTLE];
     c.send(&u).expect("first command");
     println!("child: ready seq={}", c.peek_seq());
     let end = Instant::now() + Duration::from_secs(120);
@@ -196,7 +200,7 @@ fn plant_sigkill_and_restart() {
     let mut d1 = start(&n, "plant.toml", "lockstep", &[]);
     let mut z = zenoh(&n);
     let mut i = iox2(&n);
-    let u = [0.0, 0.0, 0.01, 0.01];
+    let u = [0.0, 0.0, 0.01, 0.01, THROTTLE];
     for _ in 0..20 {
         z.step(&u).expect("zenoh step");
     }
@@ -455,7 +459,7 @@ fn load_ten_times_rate_ten_subscribers() {
             while !stop_flag.load(Ordering::Relaxed) {
                 let seq = c.peek_seq();
                 let d = 1e-4 * (seq % 1000) as f64;
-                c.send(&[d, d, 0.0, 0.0]).expect("send");
+                c.send(&[d, d, 0.0, 0.0, THROTTLE]).expect("send");
                 sent += 1;
                 while let Some(s) = c.recv_state(Duration::ZERO).expect("recv") {
                     applied.push((s.step_index, s.cmd_seq_applied));
@@ -466,7 +470,7 @@ fn load_ten_times_rate_ten_subscribers() {
                 }
             }
             // The last command is the one that ends up applied.
-            let last = c.send(&[0.0; 4]).expect("send last").seq;
+            let last = c.send(&[0.0, 0.0, 0.0, 0.0, THROTTLE]).expect("send last").seq;
             let s = c.wait_state(|s| s.cmd_seq_applied == last, TIMEOUT).expect("last command applied");
             applied.push((s.step_index, s.cmd_seq_applied));
             let st = c.status().expect("status");
@@ -554,7 +558,7 @@ fn soak(steps: u64) {
     let mut c = iox2(&n);
     let dt = c.info().dt_ns;
     let k0 = c.latest_state(TIMEOUT).expect("state").step_index;
-    let u = [0.0, 0.0, 0.001, 0.001];
+    let u = [0.0, 0.0, 0.001, 0.001, THROTTLE];
     let t0 = Instant::now();
     let mut rss_start = 0;
     let mut rss_max = 0;

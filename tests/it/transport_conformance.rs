@@ -49,18 +49,22 @@ fn info_roundtrip<T: Transport>(c: &mut PlantClient<T>, d: &Daemon) {
     assert_eq!(i.rate_hz, 1000.0);
     assert_eq!(i.mode, aeroplant_proto::Mode::Lockstep);
     let surfaces: Vec<&str> = i.surfaces.iter().map(|s| s.name.as_str()).collect();
-    assert_eq!(surfaces, ["aileron_L", "aileron_R", "ruddervator_L", "ruddervator_R"]);
-    assert!(i.surfaces.iter().all(|s| s.unit == "rad" && s.min_rad < 0.0 && s.max_rad > 0.0));
-    // 8 rigid-body outputs, 6 modal coordinates and rates, 4 actual deflections, 9 outputs of
-    // each of the 4 sensors, 2 gust angles, 3 totals.
-    assert_eq!(i.outputs.len(), 8 + 2 * 6 + 4 + 4 * 9 + 2 + 3);
+    assert_eq!(surfaces, ["aileron_L", "aileron_R", "ruddervator_L", "ruddervator_R", "throttle"]);
+    assert!(i.surfaces[..4].iter().all(|s| s.unit == "rad" && s.min_rad < 0.0 && s.max_rad > 0.0));
+    let t = &i.surfaces[4];
+    assert_eq!((t.unit.as_str(), t.min_rad, t.max_rad), ("1", 0.0, 1.0), "the engine's throttle, 0..1");
+    // 8 rigid-body outputs, 6 modal coordinates and rates, 5 actual deflections (the throttle's
+    // last), 9 outputs of each of the 4 sensors, 2 gust angles, 3 totals.
+    assert_eq!(i.outputs.len(), 8 + 2 * 6 + 5 + 4 * 9 + 2 + 3);
     let names: Vec<&str> = i.outputs.iter().map(|o| o.name.as_str()).collect();
     assert_eq!(&names[..8], &["u", "w", "q", "theta", "beta", "p", "r", "phi"]);
     assert_eq!(names[8], "eta_1");
     assert_eq!(names[14], "eta_dot_1");
     assert_eq!(names[20], "delta_aileron_L");
-    assert_eq!(names[24], "imu_fx");
-    assert_eq!(&names[60..], &["w_gust", "v_gust", "total_V_m_s", "total_alpha_rad", "total_theta_rad"]);
+    assert_eq!(names[24], "delta_throttle");
+    assert_eq!(i.outputs[24].unit, "1");
+    assert_eq!(names[25], "imu_fx");
+    assert_eq!(&names[61..], &["w_gust", "v_gust", "total_V_m_s", "total_alpha_rad", "total_theta_rad"]);
     assert_eq!(i.outputs[3].unit, "rad");
     assert_eq!(i.outputs[8].unit, "1");
     // A second query gives the same Info.
@@ -385,7 +389,7 @@ fn conformance_both_transports_share_one_plant() {
     let d = start(&n);
     let mut z = PlantClient::connect(zenoh_client(&n), TIMEOUT).expect("zenoh");
     let mut i = PlantClient::connect(iox2_client(&n), TIMEOUT).expect("iceoryx2");
-    let u = vec![0.0; 4];
+    let u = vec![0.0, 0.0, 0.0, 0.0, 0.5];
     let s = z.step(&u).expect("zenoh step");
     let seen = i.wait_state(|x| x.step_index == s.step_index, TIMEOUT).expect("iceoryx2 sees it");
     assert_eq!(seen.seq, s.seq);

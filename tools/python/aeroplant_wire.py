@@ -140,7 +140,12 @@ def run_pitch_hold(plant, args, transport: str) -> dict:
     seq = s["cmd_seq_applied"] + 1  # continue after whoever commanded the plant before
     theta_first, thetas, qs = s["values"][i_theta], [], []
     sent, start_step = 0, s["step_index"]
-    trim = [0.0] * len(surfaces)
+    # The plant's trim commands (Info.flight: the surfaces' and, for an engine, the trim
+    # throttle); 0 for a plant that does not state them.
+    flight = info.get("flight") or {}
+    trim = list(flight.get("trim_deflections_rad") or [0.0] * len(surfaces))
+    if len(trim) != len(surfaces):
+        raise RuntimeError(f"Info.flight has {len(trim)} trim deflections for {len(surfaces)} surfaces")
     for _ in range(args.steps):
         th, q = s["values"][i_theta], s["values"][i_q]
         u = list(trim)

@@ -49,7 +49,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from mock_px4 import FULL_SCALE_RAD, AttitudeHold, quat_to_euler  # noqa: E402
+from mock_px4 import FULL_SCALE_RAD, AttitudeHold, SpeedHold, SpeedStats, quat_to_euler  # noqa: E402
 
 MAGIC_16 = 18458
 N_PWM = 16
@@ -118,7 +118,11 @@ def parse_args(argv=None):
     ap.add_argument("--io-timeout-s", type=float, default=10.0, help="give up on a frame after this long")
     ap.add_argument("--theta-ref", type=float, help="pitch reference, rad (default: the pitch of the first reply)")
     ap.add_argument("--theta-ref-offset", type=float, default=0.0)
-    ap.add_argument("--throttle", type=float, default=0.5)
+    ap.add_argument("--throttle-trim", type=float, default=0.48, help="trim throttle 0..1 (TRIM_THROTTLE / 100)")
+    ap.add_argument("--v-ref", type=float, help="airspeed reference, m/s (default: the airspeed of the first reply)")
+    ap.add_argument("--v-ref-offset", type=float, default=0.0, help="added to the airspeed reference, m/s")
+    ap.add_argument("--k-v", type=float, default=0.1, help="throttle per m/s of airspeed error")
+    ap.add_argument("--k-vi", type=float, default=0.01, help="throttle per m of integrated airspeed error")
     ap.add_argument("--mixing-gain", type=float, default=MIXING_GAIN)
     ap.add_argument("--k-phi", type=float, default=0.5)
     ap.add_argument("--k-p", type=float, default=0.05)
@@ -174,6 +178,9 @@ def main(argv=None):
         "pitch_ref": None,
         "accel_body_first": None,
         "airspeed_first": None,
+        "v_ref": None,
+        "airspeed_last": None,
+        "throttle_last": None,
         "stopped": None,
     }
 
@@ -184,7 +191,9 @@ def main(argv=None):
                         "roll", "pitch", "airspeed", "pwm0_ail_l", "pwm1_ail_r", "pwm2_rv_l", "pwm3_rv_r", "pwm4_thr"])
 
     n_frames = round(a.duration_s * rate)  # frames 0..n_frames: the last one's state is at duration_s
-    pwm = ardupilot_outputs(0.0, 0.0, 0.0, a.throttle, a.mixing_gain)
+    speed = SpeedHold(a.throttle_trim, a.k_v, a.k_vi)
+    speed_stats = SpeedStats(a.duration_s)
+    pwm = ardupilot_outputs(0.0, 0.0, 0.0, a.throttle_trim, a.mixing_gain)
     last_raw = None
     bad_left = a.bad_packets
     code = 2
@@ -283,7 +292,13 @@ def main(argv=None):
             s["max_abs_roll"] = max(s["max_abs_roll"], abs(roll))
             s["max_abs_pitch_err"] = max(s["max_abs_pitch_err"], abs(pitch - s["pitch_ref"]))
             R, P, Y = law.commands(roll, pitch, s["pitch_ref"], *gyro)
-            pwm = ardupilot_outputs(R, P, Y, a.throttle, a.mixing_gain)
+            v_air = float(obj["airspeed"]) if "airspeed" in obj else math.sqrt(sum(float(x) ** 2 for x in obj["velocity"]))
+            if s["v_ref"] is None:
+                s["v_ref"] = (a.v_ref if a.v_ref is not None else v_air) + a.v_ref_offset
+            speed_stats.add(t_k, s["v_ref"], v_air)
+            throttle = speed.throttle(s["v_ref"], v_air, 1.0 / rate)
+            s["airspeed_last"], s["throttle_last"] = v_air, throttle
+            pwm = ardupilot_outputs(R, P, Y, throttle, a.mixing_gain)
             if log_w:
                 log_w.writerow([k, ts, *gyro, *acc, roll, pitch, obj.get("airspeed", ""), *pwm[:5]])
         else:
@@ -294,6 +309,7 @@ def main(argv=None):
             log_f.close()
         sock.close()
 
+    speed_stats.into(s)
     ok = (s["replies"] > 0 and s["timestamp_first"] == 0.0 and s["timestamp_errors"] == 0
           and not s["time_repeated"] and not s["time_went_back"] and s["decode_errors"] == 0
           and s["missing_fields"] == 0 and s["duplicate_mismatch"] == 0

@@ -6,8 +6,10 @@ Behaves on the wire like PX4 SITL in lockstep: it connects as the TCP client to 
 MAV_CMD_SET_MESSAGE_INTERVAL (HIL_STATE_QUATERNION every 5000 us), then answers every
 HIL_SENSOR with exactly one HIL_ACTUATOR_CONTROLS (time_usec of that sensor, flags = 1
 lockstep, mode = armed | HIL) and a HEARTBEAT about once per simulated second. It flies a small
-attitude hold (roll to 0, pitch to the attitude at the first sample) with its own control
-allocation to the male-uav surfaces, in the channel order of config/sitl/male-uav.px4-params:
+attitude hold (roll to 0, pitch to the attitude at the first sample) and an airspeed hold on
+the throttle (to the airspeed at the first sample, plus --v-ref-offset) with its own control
+allocation to the male-uav surfaces and engine, in the channel order of
+config/sitl/male-uav.px4-params:
 
     ch0 left aileron, ch1 right aileron, ch2 left ruddervator, ch3 right ruddervator (servos,
     -1..1, +1 = trailing edge up: PX4's convention for horizontal and mixed surfaces),
@@ -93,6 +95,52 @@ class AttitudeHold:
         return R, P, Y
 
 
+class SpeedHold:
+    """PI airspeed hold on the throttle (absolute, 0..1), as both autopilots fly speed:
+
+        throttle = trim + k_v (V_ref - V) + k_i * integral(V_ref - V) dt, clipped to 0..1,
+
+    the integral frozen while the throttle is clipped. trim is the airframe's trim throttle
+    (PX4 FW_THR_TRIM, ArduPlane TRIM_THROTTLE: 0.48 for male-uav at 50 m/s, the case's [thrust]).
+    Gains from the male-uav case: 1200 N at full throttle on 1000 kg, the drag slope
+    dD/dV = 2 D0/V0 = 23 N per m/s at 50 m/s: k_v = 0.1 (120 N per m/s) gives a speed time
+    constant of about 1000/(120 + 23) = 7 s with the pitch attitude held, slow beside the
+    engine's 0.5 s lag; k_i = 0.01 per m takes out the steady error in a few tens of seconds.
+    """
+
+    def __init__(self, trim=0.48, k_v=0.1, k_i=0.01):
+        self.trim, self.k_v, self.k_i = trim, k_v, k_i
+        self.integral = 0.0
+
+    def throttle(self, v_ref, v, dt):
+        e = v_ref - v
+        u = self.trim + self.k_v * e + self.k_i * (self.integral + e * dt)
+        if 0.0 <= u <= 1.0:
+            self.integral += e * dt
+        return max(0.0, min(1.0, u))
+
+
+class SpeedStats:
+    """Airspeed error statistics for the summary: the largest |V - V_ref| and the mean error
+    over the last `tail_s` seconds of the run."""
+
+    def __init__(self, duration_s, tail_s=10.0):
+        self.tail_from = duration_s - tail_s
+        self.max_abs = 0.0
+        self.tail_sum, self.tail_n = 0.0, 0
+
+    def add(self, t_s, v_ref, v):
+        e = v - v_ref
+        self.max_abs = max(self.max_abs, abs(e))
+        if t_s >= self.tail_from:
+            self.tail_sum += e
+            self.tail_n += 1
+
+    def into(self, s):
+        s["max_abs_speed_err"] = self.max_abs
+        s["mean_speed_err_tail"] = self.tail_sum / self.tail_n if self.tail_n else None
+
+
 def px4_allocation(R, P, Y):
     """PX4-style servo outputs (-1..1, +1 = trailing edge up) of ch0..ch3 for (R, P, Y) rad.
 
@@ -153,7 +201,11 @@ def parse_args(argv=None):
     ap.add_argument("--step-us", type=int, default=STEP_US, help="the time_usec step the bridge must use")
     ap.add_argument("--theta-ref", type=float, help="pitch reference, rad (default: the pitch at the first sample)")
     ap.add_argument("--theta-ref-offset", type=float, default=0.0, help="added to the pitch reference, rad (a step command)")
-    ap.add_argument("--throttle", type=float, default=0.5, help="motor 1 output 0..1 (the bridge ignores it)")
+    ap.add_argument("--throttle-trim", type=float, default=0.48, help="trim throttle 0..1 (FW_THR_TRIM)")
+    ap.add_argument("--v-ref", type=float, help="airspeed reference, m/s (default: the airspeed at the first sample)")
+    ap.add_argument("--v-ref-offset", type=float, default=0.0, help="added to the airspeed reference, m/s (a step command)")
+    ap.add_argument("--k-v", type=float, default=0.1, help="throttle per m/s of airspeed error")
+    ap.add_argument("--k-vi", type=float, default=0.01, help="throttle per m of integrated airspeed error")
     ap.add_argument("--k-phi", type=float, default=0.5)
     ap.add_argument("--k-p", type=float, default=0.05)
     ap.add_argument("--k-theta", type=float, default=1.0)
@@ -181,6 +233,8 @@ def connect(host, port, timeout_s):
 def main(argv=None):
     a = parse_args(argv)
     law = AttitudeHold(a.k_phi, a.k_p, a.k_theta, a.k_q, a.k_r)
+    speed = SpeedHold(a.throttle_trim, a.k_v, a.k_vi)
+    speed_stats = SpeedStats(a.duration_s)
     mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
     mav.robust_parsing = True
 
@@ -206,6 +260,9 @@ def main(argv=None):
         "max_abs_roll": 0.0,
         "max_abs_pitch_err": 0.0,
         "pitch_ref": None,
+        "v_ref": None,
+        "airspeed_last": None,
+        "throttle_last": None,
         "attitude_source_first": None,
         "stopped": None,
     }
@@ -232,7 +289,8 @@ def main(argv=None):
     if log_f:
         log_w = csv.writer(log_f)
         log_w.writerow(["time_usec", "xgyro", "ygyro", "zgyro", "xacc", "yacc", "zacc", "abs_pressure",
-                        "roll", "pitch", "att_source", "c0_ail_l", "c1_ail_r", "c2_rv_l", "c3_rv_r", "c4_motor"])
+                        "roll", "pitch", "att_source", "airspeed", "c0_ail_l", "c1_ail_r", "c2_rv_l", "c3_rv_r",
+                        "c4_motor"])
 
     duration_us = round(a.duration_s * 1e6)
     exit_us = round(a.exit_after_s * 1e6) if a.exit_after_s is not None else None
@@ -275,7 +333,7 @@ def main(argv=None):
                         s["hil_state_quaternion_time_mismatch"] += 1
                     q = m.attitude_quaternion
                     r_, p_, y_ = quat_to_euler(q[0], q[1], q[2], q[3])
-                    truth = (r_, p_, y_, m.rollspeed, m.pitchspeed, m.yawspeed, m.time_usec)
+                    truth = (r_, p_, y_, m.rollspeed, m.pitchspeed, m.yawspeed, m.time_usec, m.true_airspeed * 0.01)
                     continue
                 if t == "HIL_GPS":
                     s["hil_gps"] += 1
@@ -310,26 +368,33 @@ def main(argv=None):
                 gyro = (m.xgyro, m.ygyro, m.zgyro)
                 acc = (m.xacc, m.yacc, m.zacc)
                 g_roll, g_pitch = gyro_att.update(tu, acc, gyro)
+                # Airspeed: the ground truth's, else from the differential pressure (hPa, ISA sea level).
+                v_air = math.sqrt(max(0.0, 2.0 * m.diff_pressure * 100.0 / 1.225))
                 if truth is not None:
                     roll, pitch, p, q, r, src = truth[0], truth[1], truth[3], truth[4], truth[5], "truth"
+                    v_air = truth[7]
                 else:
                     roll, pitch, (p, q, r), src = g_roll, g_pitch, gyro, "gyro"
                 if s["pitch_ref"] is None:
                     s["pitch_ref"] = (a.theta_ref if a.theta_ref is not None else pitch) + a.theta_ref_offset
                     s["attitude_source_first"] = src
+                if s["v_ref"] is None:
+                    s["v_ref"] = (a.v_ref if a.v_ref is not None else v_air) + a.v_ref_offset
+                speed_stats.add(tu * 1e-6, s["v_ref"], v_air)
                 s["max_abs_roll"] = max(s["max_abs_roll"], abs(roll))
                 s["max_abs_pitch_err"] = max(s["max_abs_pitch_err"], abs(pitch - s["pitch_ref"]))
                 R, P, Y = law.commands(roll, pitch, s["pitch_ref"], p, q, r)
                 u = px4_allocation(R, P, Y)
                 controls = [0.0] * 16
                 controls[CH_AIL_L:CH_RV_R + 1] = u
-                controls[CH_MOTOR] = max(0.0, min(1.0, a.throttle))
+                controls[CH_MOTOR] = speed.throttle(s["v_ref"], v_air, a.step_us * 1e-6)
+                s["airspeed_last"], s["throttle_last"] = v_air, controls[CH_MOTOR]
                 send(mav.hil_actuator_controls_encode(
                     tu, controls,
                     mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED, 1))
                 s["actuator_controls_sent"] += 1
                 if log_w:
-                    log_w.writerow([tu, *gyro, *acc, m.abs_pressure, roll, pitch, src, *controls[:5]])
+                    log_w.writerow([tu, *gyro, *acc, m.abs_pressure, roll, pitch, src, v_air, *controls[:5]])
                 if tu >= next_hb_us:
                     heartbeat()
                     next_hb_us += 1_000_000
@@ -359,6 +424,7 @@ def main(argv=None):
                 pass
         sock.close()
 
+    speed_stats.into(s)
     if code == 0 and not checks_ok(s, a.step_us):
         code = 1
     return finish(s, code, a.step_us)

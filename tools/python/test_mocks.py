@@ -368,6 +368,12 @@ def test_param_files_match_tables():
     cal = {p["channel"]: (p["min_us"], p["trim_us"], p["max_us"]) for p in ap_table()["pwm"]}
     check(all(cal[i - 1] == (ap[f"SERVO{i}_MIN"], ap[f"SERVO{i}_TRIM"], ap[f"SERVO{i}_MAX"]) for i in range(1, 5)),
           "ardupilot parm: SERVO1..4 MIN/TRIM/MAX = the table's [[pwm]] calibration")
+    check(ap_table()["throttle"]["channel"] == 4 and cal[4][0] == ap["SERVO5_MIN"] and cal[4][2] == ap["SERVO5_MAX"],
+          "ardupilot parm: SERVO5 (throttle) MIN/MAX = the table's [throttle] channel 4 calibration")
+    check(px4_table()["throttle"]["channel"] == 4, "px4 table: [throttle] on channel 4 (Motor 1)")
+    trim = mock_px4.SpeedHold().trim
+    check(float(params.get("FW_THR_TRIM", "nan")) == trim and ap.get("TRIM_THROTTLE") == round(100 * trim),
+          f"FW_THR_TRIM / TRIM_THROTTLE = the mocks' trim throttle {trim}")
     check(ap.get("MIXING_GAIN") == mock_ardupilot.MIXING_GAIN, "ardupilot parm: MIXING_GAIN = the mock's")
     check(ap.get("SIM_RATE_HZ") == 250, "ardupilot parm: SIM_RATE_HZ 250 (frame_rate of the mock)")
 

@@ -42,11 +42,14 @@ pub struct Flight {
     pub flags_seen: u32,
 }
 
-/// The plant's surfaces (limits from Info, trim as given).
+/// The plant's surfaces (limits from Info, trim as given, else the plant's own trim from
+/// `Info.flight`, else 0).
 pub fn surfaces(info: &Info, trim: &[f64]) -> Result<Vec<SurfaceSpec>> {
     if !trim.is_empty() && trim.len() != info.surfaces.len() {
         bail!("trim: {} values for {} surfaces", trim.len(), info.surfaces.len());
     }
+    let plant_trim = info.flight.as_ref().map(|f| f.trim_deflections_rad.as_slice()).unwrap_or_default();
+    let trim = if trim.is_empty() && plant_trim.len() == info.surfaces.len() { plant_trim } else { trim };
     Ok(info
         .surfaces
         .iter()

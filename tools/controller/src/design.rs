@@ -282,14 +282,16 @@ fn close(
     Ok(a - b * s * f * c)
 }
 
-/// The gain F (surfaces × outputs) of δ = −F y for a model's output list.
-fn feedback_over(outputs: &[String], g: &Gains, surfaces: &[String]) -> Result<DMatrix<f64>> {
-    if surfaces != g.design.surfaces.as_slice() {
+/// The gain F (channels × outputs) of δ = −F y for a model's output list; the engine's
+/// throttle, which the law holds at trim, has a zero row.
+fn feedback_over(outputs: &[String], g: &Gains, channels: &[String]) -> Result<DMatrix<f64>> {
+    let surfaces = crate::law_surfaces(channels);
+    if surfaces != g.design.surfaces {
         bail!("model surfaces {surfaces:?} differ from the design's {:?}", g.design.surfaces);
     }
     let rows = rigid_rows(outputs)?;
     let mk = mixer_matrix(g) * k8(g);
-    let mut f = DMatrix::<f64>::zeros(surfaces.len(), outputs.len());
+    let mut f = DMatrix::<f64>::zeros(channels.len(), outputs.len());
     for (j, &r) in rows.iter().enumerate() {
         for i in 0..surfaces.len() {
             f[(i, r)] = mk[(i, j)];
@@ -407,7 +409,8 @@ pub fn design(case_dir: &Path, w: &Weights, scenario: ScenarioSpec) -> Result<De
     let spec = aeroplant::spec::ModelOptions::scenario("flight-dynamics").validate()?;
     let res = aeroplant::spec::build_with(&loaded, &spec, Scenario::FlightDynamics, ElasticSelection::All)?.result;
     let rec = recover(&res.assembled).ok_or_else(|| anyhow!("flight-dynamics model has no unit rigid modes"))?;
-    let surfaces = res.assembled.model.surfaces.clone();
+    // The control surfaces (the first channels); an engine's throttle is held at trim.
+    let surfaces = crate::law_surfaces(&res.assembled.model.surfaces);
     let nc = surfaces.len();
     let bl = rec.b_long.columns(0, nc).into_owned();
     let bt = rec.b_lat.columns(0, nc).into_owned();
@@ -485,8 +488,8 @@ pub fn design(case_dir: &Path, w: &Weights, scenario: ScenarioSpec) -> Result<De
 }
 
 /// The actuators and rate of a plant configuration file.
-pub fn plant_actuators(cfg: &PlantSpec, surfaces: &[String]) -> Result<Vec<ActuatorSpec>> {
-    cfg.actuator_specs(surfaces).map_err(|e| anyhow!("{e}"))
+pub fn plant_actuators(cfg: &PlantSpec, model: &aeroplant::statespace::ContinuousModel) -> Result<Vec<ActuatorSpec>> {
+    cfg.actuator_specs(model).map_err(|e| anyhow!("{e}"))
 }
 
 /// Formats a root as `-1.2345 ± 2.3456i (wn 2.81, zeta 0.55)`.

@@ -214,6 +214,12 @@ pub struct References {
     pub phi_rad: f64,
 }
 
+/// The channels the law flies: the plant's surfaces without the engine's throttle (which it
+/// holds at the trim throttle: the law has no speed loop).
+pub fn law_surfaces(channels: &[String]) -> Vec<String> {
+    channels.iter().filter(|c| c.as_str() != aeroplant_proto::outputs::THROTTLE_CHANNEL).cloned().collect()
+}
+
 /// One surface as the plant describes it (name, position limits, trim deflection).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SurfaceSpec {
@@ -229,8 +235,8 @@ pub struct ControlLaw {
     gains: Gains,
     /// Output index of u, w, q, θ, β, p, r, φ in the plant's value vector.
     idx: [usize; 8],
-    /// For each plant surface: the mixer row it takes.
-    rows: Vec<usize>,
+    /// For each plant channel: the mixer row it takes (`None`: the throttle, held at trim).
+    rows: Vec<Option<usize>>,
     surfaces: Vec<SurfaceSpec>,
     /// Last (clamped) command and whether a clamp was active.
     saturated: bool,
@@ -249,23 +255,31 @@ impl ControlLaw {
                 .position(|o| o == name)
                 .ok_or_else(|| anyhow!("plant has no output '{name}' (outputs: {})", output_names.join(", ")))?;
         }
-        if surfaces.len() != gains.design.surfaces.len() {
+        let names: Vec<String> = surfaces.iter().map(|s| s.name.clone()).collect();
+        let flown = law_surfaces(&names);
+        if flown.len() != gains.design.surfaces.len() {
             bail!(
                 "plant has {} surfaces ({}), the gains were designed for {} ({})",
-                surfaces.len(),
-                surfaces.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+                flown.len(),
+                flown.join(", "),
                 gains.design.surfaces.len(),
                 gains.design.surfaces.join(", ")
             );
         }
         let mut rows = Vec::with_capacity(surfaces.len());
         for s in surfaces {
-            let r = gains
-                .design
-                .surfaces
-                .iter()
-                .position(|d| *d == s.name)
-                .ok_or_else(|| anyhow!("plant surface '{}' is not in the design", s.name))?;
+            let r = if s.name == aeroplant_proto::outputs::THROTTLE_CHANNEL {
+                None
+            } else {
+                Some(
+                    gains
+                        .design
+                        .surfaces
+                        .iter()
+                        .position(|d| *d == s.name)
+                        .ok_or_else(|| anyhow!("plant surface '{}' is not in the design", s.name))?,
+                )
+            };
             if !(s.min_rad <= s.trim_rad && s.trim_rad <= s.max_rad) {
                 bail!("surface '{}': trim {} outside [{}, {}]", s.name, s.trim_rad, s.min_rad, s.max_rad);
             }
@@ -316,6 +330,10 @@ impl ControlLaw {
         let v = self.virtual_demands(values, r);
         let mut sat = false;
         for ((o, &row), s) in out.iter_mut().zip(&self.rows).zip(&self.surfaces) {
+            let Some(row) = row else {
+                *o = s.trim_rad;
+                continue;
+            };
             let m = &self.gains.mixer.matrix[row];
             let d = s.trim_rad + (m[0] * v[0] + m[1] * v[1] + m[2] * v[2]);
             let c = d.clamp(s.min_rad, s.max_rad);

@@ -74,8 +74,9 @@ struct Args {
     /// Doublet half-width, s.
     #[arg(long)]
     width: Option<f64>,
-    /// Trim deflections of the surfaces (rad, comma-separated in the plant's surface order);
-    /// the plant's Info does not carry them. Default 0.
+    /// Trim deflections of the surfaces (rad, comma-separated in the plant's surface order).
+    /// Default: the plant's own (Info.flight's trim deflections, the engine's trim throttle
+    /// included), else 0.
     #[arg(long, value_delimiter = ',')]
     trim_rad: Vec<f64>,
     /// Do not reset the plant before the run (lockstep starts from its current state).

@@ -105,7 +105,7 @@ fn closed_loop_roots_in_lhp() {
     let cfg = aeroplant::config::load_config(&plant_config()).unwrap();
     for path in [fd, ae6] {
         let a = aeroplant::artifact::ModelArtifact::read(path).unwrap();
-        let act = design::plant_actuators(&cfg, &a.model.surfaces).unwrap();
+        let act = design::plant_actuators(&cfg, &a.model).unwrap();
         let loops = [
             design::model_loop("model", &a.model, &g).unwrap(),
             design::actuated_loop("model + actuators", &a.model, &act, &g).unwrap(),

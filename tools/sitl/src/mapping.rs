@@ -19,6 +19,10 @@
 //!   SERVOn_FUNCTION 79/80 for a V-tail) and then each channel maps to one surface; the sign of
 //!   the gain absorbs the servo's direction.
 //! * The deflection is a perturbation about the plant's trim: the limits must bracket 0.
+//! * The throttle (`[throttle] channel = k`, optional) is absolute, a fraction of full thrust in
+//!   [0, 1]: PX4's motor output as is (0…1, clamped); a PWM channel from its `min_us` (0) to
+//!   `max_us` (1), clamped (its `trim_us` plays no part). A PWM of 0 (output not configured)
+//!   gives no throttle: the caller holds the trim throttle.
 //!
 //! # Example: the male-uav case (surfaces `aileron_L`, `aileron_R`, `ruddervator_L`, `ruddervator_R`)
 //!
@@ -147,6 +151,17 @@ pub struct MappingTable {
     /// The surfaces, in the order of the output array.
     #[serde(rename = "surface")]
     pub surfaces: Vec<SurfaceMap>,
+    /// The engine's throttle channel, when the autopilot flies one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub throttle: Option<ThrottleMap>,
+}
+
+/// `[throttle]`: the channel of the autopilot's throttle (absolute, 0…1; see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ThrottleMap {
+    /// Channel index (0-based).
+    pub channel: usize,
 }
 
 /// A table that is not valid.
@@ -238,6 +253,14 @@ pub enum MappingError {
     /// A `[[pwm]]` table with `input = "px4"`.
     #[error("mapping: [[pwm]] calibration given but input = \"px4\"")]
     PwmWithPx4,
+    /// The throttle channel out of range or mixed into a surface.
+    #[error("mapping: [throttle] channel {channel}: {problem}")]
+    Throttle {
+        /// Channel index.
+        channel: usize,
+        /// What is wrong.
+        problem: String,
+    },
 }
 
 /// A failure to map one set of channel values.
@@ -375,7 +398,52 @@ impl Mapping {
             }
             pwm[p.channel] = PwmCal { min_us: p.min_us, trim_us: p.trim_us, max_us: p.max_us };
         }
+        if let Some(t) = table.throttle {
+            if t.channel >= count {
+                return Err(MappingError::Throttle {
+                    channel: t.channel,
+                    problem: format!("out of range (the {input} input has channels 0..{count})"),
+                });
+            }
+            if let Some(s) = table.surfaces.iter().find(|s| s.mix.iter().any(|m| m.channel == t.channel)) {
+                return Err(MappingError::Throttle {
+                    channel: t.channel,
+                    problem: format!("also mixed into surface {}", s.name),
+                });
+            }
+        }
         Ok(Mapping { table, pwm })
+    }
+
+    /// The throttle (0…1) from PX4's actuator controls; `None` without a `[throttle]` channel.
+    pub fn throttle_px4(&self, controls: &[f32; PX4_CHANNELS]) -> Result<Option<f64>, MapError> {
+        self.check_input(InputConvention::Px4)?;
+        let Some(t) = self.table.throttle else { return Ok(None) };
+        let v = controls[t.channel];
+        if !v.is_finite() {
+            return Err(MapError::NonFinite { channel: t.channel, value: v as f64 });
+        }
+        Ok(Some((v as f64).clamp(0.0, 1.0)))
+    }
+
+    /// The throttle (0…1) from ArduPilot's PWM values; `None` without a `[throttle]` channel
+    /// or when its PWM is 0 (not configured).
+    pub fn throttle_pwm(&self, pwm_us: &[u16]) -> Result<Option<f64>, MapError> {
+        self.check_input(InputConvention::Pwm)?;
+        let Some(t) = self.table.throttle else { return Ok(None) };
+        let p = *pwm_us.get(t.channel).ok_or(MapError::MissingChannel { channel: t.channel, len: pwm_us.len() })?;
+        if p == 0 {
+            return Ok(None);
+        }
+        let cal = self.pwm[t.channel];
+        Ok(Some(((p as f64 - cal.min_us) / (cal.max_us - cal.min_us)).clamp(0.0, 1.0)))
+    }
+
+    fn check_input(&self, given: InputConvention) -> Result<(), MapError> {
+        if self.table.input != given {
+            return Err(MapError::WrongInput { table: name_of(self.table.input), given: name_of(given) });
+        }
+        Ok(())
     }
 
     /// The table.
@@ -396,9 +464,7 @@ impl Mapping {
     }
 
     fn check(&self, given: InputConvention, out_len: usize) -> Result<(), MapError> {
-        if self.table.input != given {
-            return Err(MapError::WrongInput { table: name_of(self.table.input), given: name_of(given) });
-        }
+        self.check_input(given)?;
         if out_len != self.table.surfaces.len() {
             return Err(MapError::OutputLen { len: out_len, surfaces: self.table.surfaces.len() });
         }

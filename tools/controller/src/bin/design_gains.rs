@@ -77,7 +77,7 @@ fn run(a: Args) -> Result<bool> {
 
     let fd = design::assemble(&case, &["--scenario", "flight-dynamics"])?;
     let ae6 = design::assemble(&case, &["--scenario", "aeroelastic", "--elastic", "6"])?;
-    let act = design::plant_actuators(&pc, &fd.model.surfaces)?;
+    let act = design::plant_actuators(&pc, &fd.model)?;
     let dt = pc.dt_s();
     let loops = [
         design::model_loop("rigid flight-dynamics model, 12 states, no actuators", &fd.model, g)?,

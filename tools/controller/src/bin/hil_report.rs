@@ -220,7 +220,7 @@ fn run(a: Args) -> Result<()> {
     let [big, small, none, quiet] = classify(&rows);
 
     // Closed-loop roots of the models the runs used (same gains, actuators of the plant config).
-    let act = design::plant_actuators(&cfg, &models[0].artifact.model.surfaces)?;
+    let act = design::plant_actuators(&cfg, &models[0].artifact.model)?;
     let mut roots_md = String::new();
     for m in &models {
         let l = design::actuated_loop(m.label, &m.artifact.model, &act, &gains)?;
