@@ -175,3 +175,13 @@ pub const SITL_VALID_BETA_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
 pub const SITL_VALID_PHI_RAD: f64 = std::f64::consts::FRAC_PI_6;
 /// |ΔV|/V0 ≤ 10 %: the aerodynamics are those of the trim speed (q and k scale with V).
 pub const SITL_VALID_DV_REL: f64 = 0.10;
+
+/// Exceedance levels of a campaign signal the spec gives no levels for, as fractions of the
+/// run's own peak |value| (`aeroplant campaign`, `docs/campaigns.md`): one level at half the peak
+/// counts the run's large excursions, which separates one sharp peak (a discrete gust) from a
+/// train of them (a lightly damped mode) without the spec knowing every signal's scale.
+pub const CAMPAIGN_EXCEEDANCE_FRACTIONS: &[f64] = &[0.5];
+
+/// Progress lines of a campaign whose stderr is not a terminal (a log file, a batch job): one
+/// per tenth of the runs keeps a Slurm log readable for a thousand runs.
+pub const CAMPAIGN_PROGRESS_LINES: usize = 10;

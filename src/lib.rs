@@ -7,7 +7,8 @@
 //! clock-owning [`runtime`], configured from `plant.toml` ([`config`]) and served by the daemon
 //! ([`daemon`], [`transport`]; feature `transports`). [`disturbance`] generates gusts and
 //! turbulence (1 − cos, Dryden, von Kármán) at the plant step. [`fmu`] describes the plant as an
-//! FMI 2.0 co-simulation unit (`aeroplant fmu`; the binary is `tools/fmu`).
+//! FMI 2.0 co-simulation unit (`aeroplant fmu`; the binary is `tools/fmu`). [`campaign`] runs
+//! Monte-Carlo campaigns of offline runs on every core, resumable and in shards.
 
 pub mod analysis;
 pub mod artifact;
@@ -17,6 +18,7 @@ pub mod axes;
 pub mod bench_util;
 #[cfg(feature = "transports")]
 pub mod bridge;
+pub mod campaign;
 pub mod channels;
 pub mod cli;
 pub mod closed_form;

@@ -88,6 +88,11 @@ enum Command {
         #[arg(short = 'o', long)]
         output: PathBuf,
     },
+    /// Monte-Carlo campaign: the runs of a spec (turbulence seeds, gusts, doublets, input files;
+    /// open or closed loop) on every core, one results table; resumable, in shards.
+    Campaign(aeroplant::cli::campaign::CampaignArgs),
+    /// Join the results tables of a campaign's shards (same spec, every run exactly once).
+    CampaignMerge(aeroplant::cli::campaign::MergeArgs),
     /// Export the plant as an FMI 2.0 Co-Simulation FMU (Linux x86-64) for Simulink, OpenModelica, Dymola, FMPy.
     Fmu {
         model_file: PathBuf,
@@ -255,6 +260,8 @@ fn run(cli: Cli) -> Result<()> {
                 s.guid
             ))?;
         }
+        Command::Campaign(args) => emit(&aeroplant::cli::campaign::run_campaign(&args)?)?,
+        Command::CampaignMerge(args) => emit(&aeroplant::cli::campaign::run_merge(&args)?)?,
         Command::Plot { recording, signals, output } => emit(&simulate::run_plot(&recording, &signals, &output)?)?,
         Command::Export { model_file, format, output } => {
             export::export(&model_file, &format, &output)?;

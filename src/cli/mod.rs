@@ -2,6 +2,7 @@
 //! Binaries use `anyhow`; the library's errors name files and keys.
 
 pub mod analyze;
+pub mod campaign;
 pub mod dlm;
 pub mod export;
 pub mod fit;

@@ -101,6 +101,103 @@ pub fn build_plant(
     Ok((art, cfg, plant))
 }
 
+/// A controller in the loop of [`simulate_built`]: `f(k, y, out)` writes the absolute command
+/// for step k from the outputs at step k (see [`Inputs::Feedback`]).
+pub type Feedback<'a> = crate::runtime::simulate::FeedbackFn<'a>;
+
+/// What one run of [`simulate_built`] gives: the rows, and where a schedule left the flight
+/// condition.
+pub struct Simulated {
+    pub sim: crate::runtime::simulate::SimOutput,
+    /// With a schedule: model updates during the run and the condition at its end.
+    pub flight: Option<(u64, crate::runtime::envelope::FlightStatusRt)>,
+}
+
+/// One offline run of `n_steps` on a plant built by [`build_plant`] (and not stepped since, e.g.
+/// a clone of it), with `opts`' gusts and turbulence, the commands of `input` or `doublets`, and
+/// optionally a controller in the loop (whose command then has the input's or doublets'
+/// increments over trim added). `aeroplant simulate` is this plus the recording;
+/// `aeroplant campaign` runs it once per run on clones of one plant, so a campaign run is
+/// bit-identical to the `simulate` invocation it stands for.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_built(
+    model: &Path,
+    art: &ModelArtifact,
+    cfg: &crate::config::PlantSpec,
+    plant: &mut crate::plant::DiscretePlant,
+    opts: &SimOptions<'_>,
+    input: Option<&Path>,
+    doublets: &[String],
+    n_steps: u64,
+    feedback: Option<Feedback<'_>>,
+) -> Result<Simulated> {
+    let mut gust = gust_input(cfg, plant, opts)?;
+    // A schedule (flag or config) flies the model's family; lockstep-like, on this thread.
+    let mut envelope = match &cfg.schedule {
+        None => None,
+        Some(s) => {
+            if art.family.is_none() {
+                bail!(
+                    "--schedule: the model artifact {} has no model family (assemble it again with this version)",
+                    model.display()
+                );
+            }
+            if feedback.is_some() {
+                bail!("a controller in the loop cannot fly a schedule (its trim is the model's)");
+            }
+            crate::runtime::envelope::for_family(art.family.as_ref(), &art.model, plant, Some(s), false)
+                .map_err(|e| anyhow!("{}: {e}", model.display()))?
+        }
+    };
+    if input.is_some() && !doublets.is_empty() {
+        bail!("--input and --doublet are exclusive");
+    }
+    let table = match input {
+        Some(p) => Some(InputTable::from_csv_path(p, plant)?),
+        None => None,
+    };
+    let dins = match doublets.is_empty() {
+        true => None,
+        false => {
+            let ds: Vec<Doublet> = doublets.iter().map(|s| parse_doublet(s)).collect::<Result<_>>()?;
+            Some(DoubletInputs::new(plant, &ds)?)
+        }
+    };
+    let (trim, dt_s) = (plant.trim_command().to_vec(), plant.dt_s());
+    let mut closed;
+    let doublet_fn;
+    let inputs = match (feedback, &table, &dins) {
+        (Some(law), table, dins) => {
+            let mut scratch = vec![0.0; trim.len()];
+            closed = move |k: u64, y: &[f64], out: &mut [f64]| {
+                law(k, y, out);
+                if let Some(t) = table {
+                    t.command(k, dt_s, &mut scratch);
+                    for ((o, s), t0) in out.iter_mut().zip(&scratch).zip(&trim) {
+                        *o += s - t0;
+                    }
+                }
+                if let Some(d) = dins {
+                    d.add(k, out);
+                }
+            };
+            Inputs::Feedback(&mut closed)
+        }
+        (None, Some(t), _) => Inputs::Table(t),
+        (None, None, Some(d)) => {
+            // `out` starts as the plant's trim now (it moves with a schedule): doublets about it.
+            doublet_fn = move |k: u64, out: &mut [f64]| d.add(k, out);
+            Inputs::Fn(&doublet_fn)
+        }
+        (None, None, None) if gust.is_some() || envelope.is_some() => Inputs::Rows(&[]),
+        (None, None, None) => bail!("one of --input CSV or --doublet SURFACE,AMPLITUDE,START,WIDTH is required"),
+    };
+    let updates0 = envelope.as_ref().map(|e| e.status().model_updates);
+    let sim = crate::runtime::simulate::simulate_flying(plant, inputs, n_steps, gust.as_mut(), envelope.as_mut())?;
+    let flight = envelope.map(|e| (e.status().model_updates - updates0.unwrap_or(0), e.status()));
+    Ok(Simulated { sim, flight })
+}
+
 /// Offline simulation to a CSV (`.csv`) or MCAP (`.mcap`) recording.
 pub fn run_simulate(
     model: &Path,
@@ -113,6 +210,12 @@ pub fn run_simulate(
     if !(duration_s.is_finite() && duration_s > 0.0) {
         bail!("--duration: must be a positive number of seconds, got {duration_s}");
     }
+    let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let (csv, mcap) = match ext {
+        "csv" => (Some(output), None),
+        "mcap" => (None, Some(output)),
+        _ => bail!("-o: {}: the recording must end in .csv or .mcap", output.display()),
+    };
     // A schedule is checked, and the artifact asked for its model family, before any work.
     let schedule = match opts.schedule {
         Some(p) => {
@@ -129,74 +232,12 @@ pub fn run_simulate(
     };
     let (art, mut cfg, mut plant) = build_plant(model, opts)?;
     let n_steps = (duration_s * cfg.rate_hz).round() as u64;
-    let mut gust = gust_input(&cfg, &plant, opts)?;
     if schedule.is_some() {
         cfg.schedule = schedule;
     }
-    // A schedule (flag or config) flies the model's family; lockstep-like, on this thread.
-    let mut envelope = match &cfg.schedule {
-        None => None,
-        Some(s) => {
-            if art.family.is_none() {
-                bail!(
-                    "--schedule: the model artifact {} has no model family (assemble it again with this version)",
-                    model.display()
-                );
-            }
-            crate::runtime::envelope::for_family(art.family.as_ref(), &art.model, &plant, Some(s), false)
-                .map_err(|e| anyhow!("{}: {e}", model.display()))?
-        }
-    };
-    let table;
-    let dins;
-    let inputs = match (input, doublets.is_empty()) {
-        (None, true) if gust.is_some() => Inputs::Rows(&[]),
-        (Some(_), false) => bail!("--input and --doublet are exclusive"),
-        (Some(p), true) => {
-            table = InputTable::from_csv_path(p, &plant)?;
-            Inputs::Table(&table)
-        }
-        (None, false) => {
-            let ds: Vec<Doublet> = doublets.iter().map(|s| parse_doublet(s)).collect::<Result<_>>()?;
-            dins = DoubletInputs::new(&plant, &ds)?;
-            // `out` starts as the plant's trim now (it moves with a schedule): doublets about it.
-            let f = move |k: u64, out: &mut [f64]| dins.add(k, out);
-            return finish(
-                &mut plant,
-                Inputs::Fn(&f),
-                n_steps,
-                &cfg.plant_id,
-                output,
-                gust.as_mut(),
-                envelope.as_mut(),
-            );
-        }
-        (None, true) if envelope.is_some() => Inputs::Rows(&[]),
-        (None, true) => bail!("one of --input CSV or --doublet SURFACE,AMPLITUDE,START,WIDTH is required"),
-    };
-    finish(&mut plant, inputs, n_steps, &cfg.plant_id, output, gust.as_mut(), envelope.as_mut())
-}
-
-fn finish(
-    plant: &mut crate::plant::DiscretePlant,
-    inputs: Inputs<'_>,
-    n: u64,
-    plant_id: &str,
-    output: &Path,
-    gust: Option<&mut crate::plant::GustInput>,
-    envelope: Option<&mut crate::runtime::envelope::EnvelopeRt>,
-) -> Result<String> {
-    let layout = RecordLayout::from_plant(plant, plant_id);
-    let updates0 = envelope.as_ref().map(|e| e.status().model_updates);
-    let flying = envelope.is_some();
-    let mut envelope = envelope;
-    let sim = crate::runtime::simulate::simulate_flying(plant, inputs, n, gust, envelope.as_deref_mut())?;
-    let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("");
-    let (csv, mcap) = match ext {
-        "csv" => (Some(output), None),
-        "mcap" => (None, Some(output)),
-        _ => bail!("-o: {}: the recording must end in .csv or .mcap", output.display()),
-    };
+    let run = simulate_built(model, &art, &cfg, &mut plant, opts, input, doublets, n_steps, None)?;
+    let layout = RecordLayout::from_plant(&plant, &cfg.plant_id);
+    let sim = &run.sim;
     let rows = write_rows(csv, mcap, &layout, &sim.rows)?;
     let mut msg = format!("wrote {} ({rows} steps of {} s", output.display(), plant.dt_s());
     if sim.saturated_steps > 0 {
@@ -205,13 +246,10 @@ fn finish(
     if let Some(k) = sim.diverged_at {
         msg.push_str(&format!(", DIVERGED at step {k}"));
     }
-    if let (true, Some(e)) = (flying, envelope.as_ref()) {
-        let st = e.status();
+    if let Some((updates, st)) = &run.flight {
         msg.push_str(&format!(
-            ", {} model updates, ending at V = {} m/s, rho = {:.5} kg/m3",
-            st.model_updates - updates0.unwrap_or(0),
-            st.v_m_s,
-            st.rho_kg_m3
+            ", {updates} model updates, ending at V = {} m/s, rho = {:.5} kg/m3",
+            st.v_m_s, st.rho_kg_m3
         ));
         if !st.held.is_empty() {
             msg.push_str(&format!(", held: {}", st.held.as_str()));

@@ -27,6 +27,9 @@ pub enum SimError {
     Io { path: String, message: String },
 }
 
+/// A controller in the loop, see [`Inputs::Feedback`].
+pub type FeedbackFn<'a> = &'a mut dyn FnMut(u64, &[f64], &mut [f64]);
+
 /// Where the commands come from: absolute deflections (rad) per surface, for step k.
 pub enum Inputs<'a> {
     /// `f(k, out)` fills the command for step k (`out` starts as the trim command).
@@ -35,6 +38,11 @@ pub enum Inputs<'a> {
     Rows(&'a [Vec<f64>]),
     /// Zero-order hold of a time/step table.
     Table(&'a InputTable),
+    /// A controller in the loop: `f(k, y, out)` fills the command for step k from the plant's
+    /// outputs at step k (`y`: before any step, the plant's current outputs; then those after
+    /// step k − 1), `out` starting as the trim command. The command is then validated and held
+    /// as any other, so a law that asks for more than the runtime accepts is an error.
+    Feedback(FeedbackFn<'a>),
 }
 
 /// Result of [`simulate`].
@@ -70,7 +78,7 @@ pub fn simulate_through(
 /// (the same [`super::envelope::EnvelopeRt::before_step`]), so a schedule gives the same rows.
 pub fn simulate_flying(
     plant: &mut DiscretePlant,
-    inputs: Inputs<'_>,
+    mut inputs: Inputs<'_>,
     n_steps: u64,
     mut gust: Option<&mut GustInput>,
     mut envelope: Option<&mut super::envelope::EnvelopeRt>,
@@ -84,7 +92,7 @@ pub fn simulate_flying(
     let watchdog = WatchdogSettings { timeout_ns: u64::MAX, ..Default::default() };
     let mut proc = CommandProcessor::new(plant.trim_command(), &limits, watchdog, 0);
     let mut u = plant.trim_command().to_vec();
-    let mut y = vec![0.0; plant.n_outputs()];
+    let mut y = plant.outputs().to_vec();
     let mut out = SimOutput { rows: Vec::with_capacity(n_steps as usize), diverged_at: None, saturated_steps: 0 };
     for k in 0..n_steps {
         // A moving flight condition first: the trim the inputs are relative to is the one now.
@@ -97,7 +105,7 @@ pub fn simulate_flying(
             proc.follow_trim(plant.trim_command());
         }
         let trim = plant.trim_command();
-        match &inputs {
+        match &mut inputs {
             Inputs::Fn(f) => {
                 u.copy_from_slice(trim);
                 f(k, &mut u);
@@ -116,6 +124,10 @@ pub fn simulate_flying(
                 }
             }
             Inputs::Table(t) => t.command(k, plant.dt_s(), &mut u),
+            Inputs::Feedback(f) => {
+                u.copy_from_slice(trim);
+                f(k, &y, &mut u);
+            }
         }
         let cmd = IncomingCommand::new(k, k + 1, 0, &u);
         proc.offer(&cmd, k * dt).map_err(|r| SimError::Input { step: k, reason: r.describe().to_string() })?;

@@ -535,6 +535,7 @@ fn stated_default(cmd: &str, flag: &str) -> Option<Stated> {
         ("flutter", "--density" | "--true-speed") => Stated::Described,
         ("foxglove", "--config" | "--plant-id" | "--zenoh-connect") => Stated::Described,
         ("dlm", "--mach" | "--k" | "--x-cg" | "--output") => Stated::Described,
+        ("campaign", "--output" | "--jobs") => Stated::Described,
         _ => return None,
     })
 }

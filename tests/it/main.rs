@@ -10,6 +10,7 @@ mod autopilot;
 mod bad_aero;
 mod bad_cases;
 mod bad_inputs;
+mod campaign;
 mod cli_analyze;
 mod core_closed_form;
 mod daemon_cli;
