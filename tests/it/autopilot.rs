@@ -106,11 +106,30 @@ fn px4_mock_flies_a_minute_in_lockstep_and_a_killed_px4_stops_the_plant() {
     let tail = v["mean_speed_err_tail"].as_f64().unwrap();
     assert!(tail.abs() < SPEED_BOUND_M_S, "airspeed over the last 10 s: mean error {tail} m/s");
 
-    // Killed half way through a second flight: the bridge stops, the plant holds its state.
+    // Killed half way through a second flight that starts with bad input (before each of the
+    // first 3 answers: garbage, a bad checksum, an unknown id, a MAVLink 1 frame, a duplicate,
+    // then a NaN control): dropped and counted, the plant unharmed; the bridge stops at the
+    // kill, the plant holds its state.
     let b = bridge("px4", &n, port, &["--keep-state"]);
-    let v = mock("mock_px4.py", port, &["--duration-s", "10", "--exit-after-s", "2", "--theta-ref", THETA0]);
+    let v = mock(
+        "mock_px4.py",
+        port,
+        &["--duration-s", "10", "--exit-after-s", "2", "--theta-ref", THETA0, "--bad-frames", "3"],
+    );
     let line = summary(b);
     eprintln!("killed mock PX4: {v}\nbridge: {line}");
+    assert_eq!(v["bad_frames_sent"], 3);
+    let count = |what: &str| -> u64 {
+        let head = line.split(&format!(" {what}")).next().unwrap_or_default();
+        head.rsplit(' ').next().and_then(|x| x.parse().ok()).unwrap_or_else(|| panic!("'{what}' in {line}"))
+    };
+    assert_eq!(count("bad checksums"), 3, "{line}");
+    assert_eq!(count("unknown messages"), 3, "{line}");
+    assert_eq!(count("MAVLink 1 frames"), 3, "{line}");
+    assert!(count("garbage bytes") >= 3 * 25, "{line}");
+    assert_eq!(count("duplicate actuator messages"), 3, "{line}");
+    assert_eq!(count("non-finite controls"), 3, "{line}");
+    assert!(v["max_abs_roll"].as_f64().unwrap() < ROLL_BOUND_RAD, "the plant unharmed: {v}");
     assert!(line.contains("PX4 closed the connection") || line.contains("PX4 reset the connection"), "{line}");
     let second: u64 = line.split(" steps (").next().and_then(|s| s.rsplit(' ').next()).unwrap().parse().unwrap();
     assert!((499..=501).contains(&second), "the second flight ended at the kill, 2 s in ({second} steps)");

@@ -154,6 +154,24 @@ def px4_allocation(R, P, Y):
     return [max(-1.0, min(1.0, x)) for x in u]
 
 
+def bad_frames(mav, time_usec, step_us=STEP_US):
+    """One of each kind of bad input the bridge must drop and count, sent before an answer:
+    garbage bytes, a HIL_ACTUATOR_CONTROLS with a corrupted checksum, a message id the bridge
+    does not know (SYSTEM_TIME), a MAVLink 1 HEARTBEAT, and a HIL_ACTUATOR_CONTROLS for an older
+    time (a duplicate). The answer itself then carries a NaN control (see --bad-frames)."""
+    garbage = b"\x00\x11 not a MAVLink frame \x22"
+    good = bytearray(mav.hil_actuator_controls_encode(time_usec, [0.0] * 16, 0, 1).pack(mav))
+    good[-1] ^= 0xFF
+    unknown = mav.system_time_encode(0, 0).pack(mav)
+    payload = struct.pack("<IBBBBB", 0, mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, 3)
+    hdr = struct.pack("<BBBBB", len(payload), 0, 255, 0, 0)
+    crc = mavlink2.x25crc(hdr + payload)
+    crc.accumulate(bytes([50]))  # HEARTBEAT's CRC_EXTRA
+    v1 = b"\xfe" + hdr + payload + struct.pack("<H", crc.crc)
+    dup = mav.hil_actuator_controls_encode(time_usec - step_us, [0.0] * 16, 0, 1).pack(mav)
+    return garbage + bytes(good) + unknown + v1 + dup
+
+
 def quat_to_euler(w, x, y, z):
     """Roll, pitch, yaw (rad, ZYX) of the body FRD -> NED quaternion [w, x, y, z]."""
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
@@ -206,6 +224,8 @@ def parse_args(argv=None):
     ap.add_argument("--v-ref-offset", type=float, default=0.0, help="added to the airspeed reference, m/s (a step command)")
     ap.add_argument("--k-v", type=float, default=0.1, help="throttle per m/s of airspeed error")
     ap.add_argument("--k-vi", type=float, default=0.01, help="throttle per m of integrated airspeed error")
+    ap.add_argument("--bad-frames", type=int, default=0,
+                    help="before each of the first N answers, one of each bad frame (see bad_frames), and a NaN control in the answer")
     ap.add_argument("--k-phi", type=float, default=0.5)
     ap.add_argument("--k-p", type=float, default=0.05)
     ap.add_argument("--k-theta", type=float, default=1.0)
@@ -253,6 +273,7 @@ def main(argv=None):
         "hil_state_quaternion": 0,
         "hil_state_quaternion_time_mismatch": 0,
         "actuator_controls_sent": 0,
+        "bad_frames_sent": 0,
         "heartbeats_sent": 0,
         "other_messages": {},
         "decode_errors": 0,
@@ -389,6 +410,10 @@ def main(argv=None):
                 controls[CH_AIL_L:CH_RV_R + 1] = u
                 controls[CH_MOTOR] = speed.throttle(s["v_ref"], v_air, a.step_us * 1e-6)
                 s["airspeed_last"], s["throttle_last"] = v_air, controls[CH_MOTOR]
+                if s["hil_sensor"] <= a.bad_frames:
+                    sock.sendall(bad_frames(mav, tu, a.step_us))
+                    s["bad_frames_sent"] += 1
+                    controls[CH_AIL_L] = float("nan")
                 send(mav.hil_actuator_controls_encode(
                     tu, controls,
                     mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED, 1))
