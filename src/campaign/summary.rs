@@ -63,29 +63,54 @@ impl Columns {
         out
     }
 
-    /// The cells of a run's rows (shortest round-trip floats; counts as integers).
+    /// The cells of a run's rows (shortest round-trip floats; counts as integers). One pass
+    /// over the rows for every signal's peak, time of peak and RMS, a second for the
+    /// exceedances (their levels may be fractions of the peak): row-major, so a long run's rows
+    /// are read twice in memory order, not once per signal.
     pub fn cells(&self, rows: &[RecordRow]) -> Vec<String> {
-        let mut out = Vec::new();
-        for (j, levels) in self.levels.iter().enumerate() {
-            let (mut peak, mut t_peak, mut sq) = (0.0f64, f64::NAN, 0.0f64);
-            for r in rows {
-                let a = r.y[j].abs();
-                sq += r.y[j] * r.y[j];
-                if a > peak || t_peak.is_nan() {
-                    peak = a;
-                    t_peak = r.sim_time_ns as f64 * 1e-9;
+        let ns = self.levels.len();
+        let (mut peak, mut t_peak, mut sq) = (vec![0.0f64; ns], vec![f64::NAN; ns], vec![0.0f64; ns]);
+        for r in rows {
+            let t = r.sim_time_ns as f64 * 1e-9;
+            for j in 0..ns {
+                let v = r.y[j];
+                let a = v.abs();
+                sq[j] += v * v;
+                if a > peak[j] || t_peak[j].is_nan() {
+                    peak[j] = a;
+                    t_peak[j] = t;
                 }
             }
-            let rms = if rows.is_empty() { f64::NAN } else { (sq / rows.len() as f64).sqrt() };
-            out.extend([format!("{peak:?}"), format!("{t_peak:?}"), format!("{rms:?}")]);
-            for l in levels {
-                let level = match *l {
-                    Level::Absolute(v) => v,
-                    Level::OfPeak(f) => f * peak,
-                };
-                let n = rows.windows(2).filter(|w| w[0].y[j].abs() <= level && w[1].y[j].abs() > level).count();
-                out.push(n.to_string());
+        }
+        let level: Vec<Vec<f64>> = self
+            .levels
+            .iter()
+            .zip(&peak)
+            .map(|(ls, &p)| {
+                ls.iter()
+                    .map(|l| match *l {
+                        Level::Absolute(v) => v,
+                        Level::OfPeak(f) => f * p,
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut count: Vec<Vec<usize>> = level.iter().map(|l| vec![0; l.len()]).collect();
+        for w in rows.windows(2) {
+            for j in 0..ns {
+                let (a, b) = (w[0].y[j].abs(), w[1].y[j].abs());
+                for (c, &l) in count[j].iter_mut().zip(&level[j]) {
+                    if a <= l && b > l {
+                        *c += 1;
+                    }
+                }
             }
+        }
+        let mut out = Vec::new();
+        for j in 0..ns {
+            let rms = if rows.is_empty() { f64::NAN } else { (sq[j] / rows.len() as f64).sqrt() };
+            out.extend([format!("{:?}", peak[j]), format!("{:?}", t_peak[j]), format!("{rms:?}")]);
+            out.extend(count[j].iter().map(|n| n.to_string()));
         }
         out
     }
