@@ -5,6 +5,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::AtomicBool;
 
+use aeroplant::plant::kernels::KernelKind;
 use aeroplant::plant::synthetic::synthetic_aircraft;
 use aeroplant::plant::{ActuatorDynamics, ActuatorSpec, DiscretePlant, PlantOptions};
 use aeroplant::runtime::io::{loopback, NoControl};
@@ -73,7 +74,15 @@ fn counter_sees_allocations() {
 
 #[test]
 fn plant_step_reset_and_ic_do_not_allocate() {
+    // every kernel this CPU runs (the dispatched one is the default; baseline is forced)
+    for kind in KernelKind::ALL.into_iter().filter(|k| k.available()) {
+        plant_hot_path_does_not_allocate(kind);
+    }
+}
+
+fn plant_hot_path_does_not_allocate(kind: KernelKind) {
     let mut p = plant();
+    p.set_kernel(kind).unwrap();
     let mut y = vec![0.0; p.n_outputs()];
     let (n, _) = count(|| {
         for k in 0..20_000u64 {
@@ -85,7 +94,7 @@ fn plant_step_reset_and_ic_do_not_allocate() {
         p.reset_to_trim();
         p.step(&[f64::NAN, 0.0, 0.0], &mut y);
     });
-    assert_eq!(n, 0, "plant hot path allocated {n} times");
+    assert_eq!(n, 0, "plant hot path ({kind:?} kernel) allocated {n} times");
 }
 
 /// Lockstep controller in the same thread: answers every published state with the command for

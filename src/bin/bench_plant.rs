@@ -1,4 +1,5 @@
-//! Plant / runtime benchmark. Prints tables: step cost vs a plain mat-vec, pacing lateness at
+//! Plant / runtime benchmark. Prints tables: step cost (baseline and dispatched kernel) against
+//! the memory bound of its matrices, pacing lateness at
 //! 1 kHz and 10 kHz, and the highest free-running rate with zero deadline misses.
 //!
 //! `cargo run --release --bin bench_plant -- [--ticks N] [--fifo] [--quick] [--wait W] [--lateness-only]`
@@ -13,6 +14,7 @@
 //! * `--slice-us S`: the slice of `slices` and `slices-spin` (default 100).
 //! * `--rates R,..`: the rates of the lateness table, Hz (default 1000,10000).
 //! * `--lateness-only`: only the lateness table.
+//! * `--step-only`: only the step cost tables (no paced runs).
 //! * `--fifo`: SCHED_FIFO 80 + mlockall for the paced runs (needs CAP_SYS_NICE; falls back
 //!   with one warning).
 //! * `--quick`: shorter runs (smoke test).
@@ -23,6 +25,7 @@ use std::time::Instant;
 
 use aeroplant::config::{builtin_with, Overrides};
 use aeroplant::plant::discrete::gemv_colmajor;
+use aeroplant::plant::kernels::{GemvKernel, KernelKind};
 use aeroplant::plant::synthetic::synthetic_aircraft;
 use aeroplant::plant::DiscretePlant;
 use aeroplant::runtime::io::{NoCommands, NoControl, NullSink};
@@ -41,6 +44,7 @@ struct Args {
     slice_ns: u64,
     rates: Vec<f64>,
     lateness_only: bool,
+    step_only: bool,
 }
 
 fn strategies(name: &str) -> Option<Vec<WaitStrategy>> {
@@ -67,6 +71,7 @@ fn args() -> Args {
         slice_ns: WaitStrategy::DEFAULT_SLICE_NS,
         rates: vec![1000.0, 10_000.0],
         lateness_only: false,
+        step_only: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -75,6 +80,7 @@ fn args() -> Args {
             "--fifo" => a.fifo = true,
             "--quick" => a.quick = true,
             "--lateness-only" => a.lateness_only = true,
+            "--step-only" => a.step_only = true,
             "--margin-us" => a.margin_ns = it.next().and_then(|v| v.parse::<u64>().ok()).map(|m| m * 1000),
             "--slice-us" => a.slice_ns = it.next().and_then(|v| v.parse::<u64>().ok()).unwrap_or(100) * 1000,
             "--rates" => {
@@ -89,7 +95,7 @@ fn args() -> Args {
             }
             "-h" | "--help" => {
                 println!(
-                    "bench_plant [--ticks N] [--fifo] [--quick] [--wait sleep|sleep-spin|slices|slices-spin|all] [--lateness-only]"
+                    "bench_plant [--ticks N] [--fifo] [--quick] [--wait sleep|sleep-spin|slices|slices-spin|all] [--lateness-only] [--step-only]"
                 );
                 std::process::exit(0);
             }
@@ -138,46 +144,145 @@ fn min_ns(rounds: usize, burst: usize, mut f: impl FnMut()) -> f64 {
     best
 }
 
+/// The baseline loop (four columns per pass) compiled with AVX2 + FMA enabled, so LLVM
+/// vectorises it with 256-bit registers (the alternative to the intrinsics kernels; measured
+/// against them in the step table).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn gemv_autovec_avx2(out: &mut [f64], a: &[f64], z: &[f64]) {
+    gemv_colmajor(out, a, z)
+}
+
+/// Sum of `buf` with 64 independent accumulators (8 registers of 8, enough to hide the add
+/// latency behind two loads a cycle): a streaming read the
+/// compiler turns into the widest loads `target_feature` allows.
+#[inline(always)]
+fn sum_stream(buf: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 64];
+    let mut it = buf.chunks_exact(64);
+    for c in &mut it {
+        for (a, &v) in acc.iter_mut().zip(c) {
+            *a += v;
+        }
+    }
+    acc.iter().sum::<f64>() + it.remainder().iter().sum::<f64>()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn sum_stream_avx2(buf: &[f64]) -> f64 {
+    sum_stream(buf)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn sum_stream_avx512(buf: &[f64]) -> f64 {
+    sum_stream(buf)
+}
+
+/// Read bandwidth (bytes/ns) of a streaming sum over a warm buffer of `bytes` (the cache level
+/// a buffer of that size lives in: L2 for the plant's matrices), best over the widest loads the
+/// CPU has.
+fn read_bandwidth(bytes: usize, rounds: usize) -> f64 {
+    let buf: Vec<f64> = (0..bytes / 8).map(|i| (i % 7) as f64).collect();
+    let reps = (4_000_000 / bytes.max(1)).max(4);
+    let mut best = f64::MAX;
+    for _ in 0..rounds {
+        best = best.min(min_ns(1, reps, || {
+            #[cfg(target_arch = "x86_64")]
+            let s = if is_x86_feature_detected!("avx512f") {
+                // SAFETY: avx512f detected on this CPU.
+                unsafe { sum_stream_avx512(black_box(&buf)) }
+            } else if is_x86_feature_detected!("avx2") {
+                // SAFETY: avx2 detected on this CPU.
+                unsafe { sum_stream_avx2(black_box(&buf)) }
+            } else {
+                sum_stream(black_box(&buf))
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let s = sum_stream(black_box(&buf));
+            black_box(s);
+        }));
+    }
+    (buf.len() * 8) as f64 / best
+}
+
 fn step_cost_table(quick: bool) {
     println!("\n## Step cost (min over interleaved bursts, ns/step)\n");
+    let best = KernelKind::best();
+    println!("dispatched kernel on this CPU: {} (AEROPLANT_KERNEL unset)", best.name());
     println!(
-        "| n states | n outputs | plant.step | Φx mat-vec (n×n, same kernel) | nalgebra gemv Φx | step / mat-vec |"
+        "memory bound = bytes of [Φ Γ] and the dense rows of [C D] read per step / read bandwidth of a streaming sum over a warm buffer of the same size, measured in this run\n"
     );
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "| n states | n outputs | matrix KiB/step | read GB/s | bound ns | step baseline | step dispatched | step/bound (baseline) | step/bound (dispatched) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
     let rounds = if quick { 30 } else { 200 };
-    for n in [20, 60, 140] {
-        let mut p = plant_of_size(n);
-        let ns = p.n_states();
-        let ny = p.n_outputs();
+    let mut mv_rows = Vec::new();
+    for n in [20, 60, 140, 300] {
+        let mut pd = plant_of_size(n);
+        let mut pb = pd.clone();
+        pb.set_kernel(KernelKind::Baseline).unwrap();
+        pd.set_kernel(best).unwrap();
+        let ns = pd.n_states();
+        let ny = pd.n_outputs();
+        let bytes = pd.matrix_bytes_per_step();
         let mut y = vec![0.0; ny];
-        let phi: Vec<f64> = p.phi().as_slice().to_vec();
-        let phim = p.phi().clone();
-        let x: Vec<f64> = (0..ns).map(|i| 1e-3 * (i as f64).sin()).collect();
-        let xv = nalgebra::DVector::from_column_slice(&x);
+        let g: Vec<f64> = pd.state_update_matrix().to_vec();
+        let nz = g.len() / ns;
+        let x: Vec<f64> = (0..nz).map(|i| 1e-3 * (i as f64).sin()).collect();
         let mut out = vec![0.0; ns];
-        let mut outv = nalgebra::DVector::<f64>::zeros(ns);
         let burst = (200_000 / (ns * ns)).max(50);
-        let (mut t_step, mut t_mv, mut t_na) = (f64::MAX, f64::MAX, f64::MAX);
+        let kernels: Vec<GemvKernel> = KernelKind::ALL.into_iter().filter_map(GemvKernel::new).collect();
+        let (mut t_b, mut t_d) = (f64::MAX, f64::MAX);
+        let mut t_k = vec![f64::MAX; kernels.len()];
+        let mut t_auto = f64::MAX;
         let mut k = 0u64;
-        // Interleave the three in short bursts (others load the machine).
+        // Interleave (others load the machine).
         for _ in 0..rounds {
-            t_step = t_step.min(min_ns(1, burst, || {
-                k += 1;
-                let u = [0.01 * ((k >> 9) & 1) as f64, 0.0, -0.005];
-                black_box(p.step(black_box(&u), &mut y));
-            }));
-            t_mv = t_mv.min(min_ns(1, burst, || {
-                gemv_colmajor(&mut out, black_box(&phi), black_box(&x));
-                black_box(&out);
-            }));
-            t_na = t_na.min(min_ns(1, burst, || {
-                outv.gemv(1.0, black_box(&phim), black_box(&xv), 0.0);
-                black_box(&outv);
-            }));
+            for (p, t) in [(&mut pb, &mut t_b), (&mut pd, &mut t_d)] {
+                *t = t.min(min_ns(1, burst, || {
+                    k += 1;
+                    let u = [0.01 * ((k >> 9) & 1) as f64, 0.0, -0.005];
+                    black_box(p.step(black_box(&u), &mut y));
+                }));
+            }
+            for (kern, t) in kernels.iter().zip(t_k.iter_mut()) {
+                *t = t.min(min_ns(1, burst, || {
+                    kern.gemv(&mut out, black_box(&g), black_box(&x));
+                    black_box(&out);
+                }));
+            }
+            #[cfg(target_arch = "x86_64")]
+            if KernelKind::Avx2Fma.available() {
+                t_auto = t_auto.min(min_ns(1, burst, || {
+                    // SAFETY: avx2 + fma detected on this CPU.
+                    unsafe { gemv_autovec_avx2(&mut out, black_box(&g), black_box(&x)) };
+                    black_box(&out);
+                }));
+            }
         }
-        println!("| {ns} | {ny} | {t_step:.0} | {t_mv:.0} | {t_na:.0} | {:.2} |", t_step / t_mv);
+        let bw = read_bandwidth(bytes, rounds / 4 + 5);
+        let bound = bytes as f64 / bw;
+        println!(
+            "| {ns} | {ny} | {:.1} | {bw:.1} | {bound:.0} | {t_b:.0} | {t_d:.0} | {:.2} | {:.2} |",
+            bytes as f64 / 1024.0,
+            t_b / bound,
+            t_d / bound
+        );
+        let gbound = (g.len() * 8) as f64 / bw;
+        mv_rows.push((ns, nz, gbound, kernels.iter().map(|k| k.kind().name()).zip(t_k).collect::<Vec<_>>(), t_auto));
     }
     println!("\nplant.step = [Φ Γ]·[x; u] + actuator clamps + divergence check + y = [C D]·[x⁺; u].");
+    println!("\n### [Φ Γ]·[x; u] alone, per kernel (ns; bound = its bytes / the read bandwidth above)\n");
+    println!("| n | columns | bound | kernel: ns (ratio to bound) | baseline loop autovectorised under avx2,fma |");
+    println!("|---|---|---|---|---|");
+    for (ns, nz, gbound, ts, t_auto) in mv_rows {
+        let cells: Vec<String> = ts.iter().map(|(name, t)| format!("{name}: {t:.0} ({:.2})", t / gbound)).collect();
+        let auto = if t_auto < f64::MAX { format!("{t_auto:.0} ({:.2})", t_auto / gbound) } else { "-".into() };
+        println!("| {ns} | {nz} | {gbound:.0} | {} | {auto} |", cells.join(", "));
+    }
 }
 
 /// User + system CPU time of the calling thread, ns.
@@ -354,6 +459,9 @@ fn main() {
     println!("build: {}", profile());
     if !a.lateness_only {
         step_cost_table(a.quick);
+    }
+    if a.step_only {
+        return;
     }
     if a.fifo {
         let rep = apply_realtime(&RealtimeSettings { sched_fifo: true, mlockall: true, ..Default::default() });

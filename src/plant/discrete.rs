@@ -46,6 +46,7 @@ use nalgebra::linalg::balancing::{balance_parlett_reinsch, unbalance};
 use nalgebra::{Complex, DMatrix};
 
 use super::actuator::{ActuatorClamp, ActuatorSpec};
+use super::kernels::{GemvKernel, KernelKind};
 use crate::model::THROTTLE_CHANNEL;
 use crate::statespace::{ContinuousModel, Signal, Trim};
 
@@ -459,34 +460,9 @@ impl std::fmt::Display for IcError {
 
 impl std::error::Error for IcError {}
 
-/// out = A z for a column-major `A` (out.len() rows, z.len() columns). Four columns per pass
-/// (fewer loads/stores of `out`), the inner loop is a straight zip the compiler vectorises.
-/// The summation order is fixed, so results are bit-reproducible.
-#[inline]
-pub fn gemv_colmajor(out: &mut [f64], a: &[f64], z: &[f64]) {
-    let nr = out.len();
-    debug_assert_eq!(a.len(), nr * z.len());
-    out.fill(0.0);
-    if nr == 0 {
-        return;
-    }
-    let mut cols = a.chunks_exact(4 * nr);
-    let mut zs = z.chunks_exact(4);
-    for (blk, zz) in (&mut cols).zip(&mut zs) {
-        let (c0, r) = blk.split_at(nr);
-        let (c1, r) = r.split_at(nr);
-        let (c2, c3) = r.split_at(nr);
-        let (z0, z1, z2, z3) = (zz[0], zz[1], zz[2], zz[3]);
-        for ((((o, &a0), &a1), &a2), &a3) in out.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
-            *o += (a0 * z0 + a1 * z1) + (a2 * z2 + a3 * z3);
-        }
-    }
-    for (col, &zj) in cols.remainder().chunks_exact(nr).zip(zs.remainder()) {
-        for (o, &aij) in out.iter_mut().zip(col) {
-            *o += aij * zj;
-        }
-    }
-}
+/// out = A z for a column-major `A`, the baseline kernel (see [`super::kernels`]: fixed
+/// summation order, bit-reproducible, what every CPU runs).
+pub use super::kernels::gemv_baseline as gemv_colmajor;
 
 fn to_colmajor_block(left: &DMatrix<f64>, right: &DMatrix<f64>) -> Vec<f64> {
     // nalgebra storage is column-major already; [left | right] is left's storage then right's.
@@ -567,8 +543,8 @@ impl OutputMap {
 
     /// y = [C | D] z (+ trim on the delta rows). Allocation-free.
     #[inline]
-    fn eval(&mut self, z: &[f64], y: &mut [f64]) {
-        gemv_colmajor(&mut self.yd, &self.hd, z);
+    fn eval(&mut self, kernel: &GemvKernel, z: &[f64], y: &mut [f64]) {
+        kernel.gemv(&mut self.yd, &self.hd, z);
         for (&r, &v) in self.dense_rows.iter().zip(&self.yd) {
             y[r] = v;
         }
@@ -622,6 +598,8 @@ pub struct DiscretePlant {
     max_norm_sq: f64,
     diverged: bool,
     steps: u64,
+    /// The mat-vec kernel of both products, chosen once at build (see [`super::kernels`]).
+    kernel: GemvKernel,
 }
 
 impl DiscretePlant {
@@ -680,6 +658,7 @@ impl DiscretePlant {
             max_norm_sq: opts.max_state_norm * opts.max_state_norm,
             diverged: false,
             steps: 0,
+            kernel: GemvKernel::from_env(),
             sys,
         };
         p.reset_to_trim();
@@ -726,22 +705,30 @@ impl DiscretePlant {
             zg.copy_from_slice(gust_rate);
         }
         let (xn, un) = self.zn.split_at_mut(n);
-        gemv_colmajor(xn, &self.g, &self.z);
+        self.kernel.gemv(xn, &self.g, &self.z);
         un.copy_from_slice(&self.z[n..]);
         let mut saturated = false;
         for c in &self.clamps {
             saturated |= c.apply(xn);
         }
-        let mut norm_sq = 0.0;
-        let mut finite = true;
-        for &v in xn.iter() {
-            norm_sq += v * v;
-            finite &= v.is_finite();
+        // ‖x⁺‖² in eight interleaved partial sums (a fixed order; one chain would make the
+        // step wait on n add latencies). A non-finite entry makes the sum non-finite.
+        let mut part = [0.0f64; 8];
+        let mut chunks = xn.chunks_exact(8);
+        for c in &mut chunks {
+            for (p, &v) in part.iter_mut().zip(c) {
+                *p += v * v;
+            }
         }
+        for (p, &v) in part.iter_mut().zip(chunks.remainder()) {
+            *p += v * v;
+        }
+        let norm_sq = ((part[0] + part[1]) + (part[2] + part[3])) + ((part[4] + part[5]) + (part[6] + part[7]));
+        let finite = norm_sq.is_finite() || xn.iter().all(|v| v.is_finite());
         if !finite || norm_sq.is_nan() || norm_sq > self.max_norm_sq {
             return self.diverge(y);
         }
-        self.out_map.eval(&self.zn, &mut self.yn);
+        self.out_map.eval(&self.kernel, &self.zn, &mut self.yn);
         if self.yn.iter().any(|v| !v.is_finite()) {
             return self.diverge(y);
         }
@@ -832,6 +819,36 @@ impl DiscretePlant {
         Ok(())
     }
 
+    /// The mat-vec kernel this plant steps with (chosen at build: the fastest this CPU runs, or
+    /// what `AEROPLANT_KERNEL` names; see [`super::kernels`]).
+    pub fn kernel(&self) -> KernelKind {
+        self.kernel.kind()
+    }
+
+    /// Steps with `kind` from now on (e.g. [`KernelKind::Baseline`] for results that are the
+    /// same on every x86-64 CPU). Refused, nothing changed, when this CPU does not run it. The
+    /// outputs are re-evaluated with the new kernel.
+    pub fn set_kernel(&mut self, kind: KernelKind) -> Result<(), PlantError> {
+        let k = GemvKernel::new(kind)
+            .ok_or_else(|| PlantError::Model(format!("this CPU does not run the {} kernel", kind.name())))?;
+        self.kernel = k;
+        if !self.diverged {
+            self.recompute_outputs();
+        }
+        Ok(())
+    }
+
+    /// Bytes of matrix a step reads: [Φ | Γ] and the dense rows of [C | D] (the rows that copy
+    /// one state are not a product), 8 per entry.
+    pub fn matrix_bytes_per_step(&self) -> usize {
+        8 * (self.g.len() + self.out_map.hd.len())
+    }
+
+    /// [Φ | Γ], column-major, n × (n + m): the matrix of the state update.
+    pub fn state_update_matrix(&self) -> &[f64] {
+        &self.g
+    }
+
     /// Back to trim: zero perturbation state, command held at trim, divergence cleared, step
     /// counter 0. Allocation-free.
     pub fn reset_to_trim(&mut self) {
@@ -843,7 +860,7 @@ impl DiscretePlant {
     }
 
     fn recompute_outputs(&mut self) {
-        self.out_map.eval(&self.z, &mut self.y);
+        self.out_map.eval(&self.kernel, &self.z, &mut self.y);
     }
 
     /// Sets an initial condition through the output map: for output i with state row cᵢ

@@ -9,11 +9,14 @@
 //!   option), limits and the saturation of the discrete actuator state.
 //! * [`discrete`]: the combined continuous system (input δ_cmd), balanced block-exponential ZOH,
 //!   spectral-radius check, [`DiscretePlant::step`], reset, initial conditions, divergence guard.
+//! * [`kernels`]: the mat-vec kernels of a step (baseline, AVX2 + FMA, AVX-512), chosen once
+//!   per plant at run time, and the rounding bound they agree to.
 //! * [`synthetic`]: deterministic synthetic models with the real output names (tests, bench).
 
 pub mod actuator;
 pub mod discrete;
 pub mod gust_input;
+pub mod kernels;
 pub mod stability;
 pub mod synthetic;
 

@@ -32,6 +32,7 @@ mod harness;
 mod imports;
 mod op4;
 mod plant_discrete;
+mod plant_kernels;
 mod python_venv;
 mod reliability;
 mod rfa;
