@@ -5,9 +5,10 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::AtomicBool;
 
+use aeroplant::plant::batch::BatchPlant;
 use aeroplant::plant::kernels::KernelKind;
 use aeroplant::plant::synthetic::synthetic_aircraft;
-use aeroplant::plant::{ActuatorDynamics, ActuatorSpec, DiscretePlant, PlantOptions};
+use aeroplant::plant::{ActuatorDynamics, ActuatorSpec, DiscretePlant, PlantOptions, StepOutcome};
 use aeroplant::runtime::io::{loopback, NoControl};
 use aeroplant::runtime::record::{start_recorder, RecordLayout, RecorderSettings};
 use aeroplant::runtime::{
@@ -95,6 +96,31 @@ fn plant_hot_path_does_not_allocate(kind: KernelKind) {
         p.step(&[f64::NAN, 0.0, 0.0], &mut y);
     });
     assert_eq!(n, 0, "plant hot path ({kind:?} kernel) allocated {n} times");
+}
+
+#[test]
+fn batch_plant_step_does_not_allocate() {
+    for kind in KernelKind::ALL.into_iter().filter(|k| k.available()) {
+        let mut p = plant();
+        p.set_kernel(kind).unwrap();
+        let k = 7;
+        let mut b = BatchPlant::new(&p, k);
+        let (nc, ny) = (p.n_inputs(), p.n_outputs());
+        let mut u = vec![0.0; nc * k];
+        let mut y = vec![0.0; ny * k];
+        let mut out = vec![StepOutcome::Ok; k];
+        let (n, _) = count(|| {
+            for s in 0..5_000u64 {
+                for (i, v) in u.iter_mut().enumerate() {
+                    *v = 0.01 * ((s / 500 + i as u64) % 3) as f64;
+                }
+                b.step(&u, &[], &mut y, &mut out);
+            }
+            u[0] = f64::NAN;
+            b.step(&u, &[], &mut y, &mut out);
+        });
+        assert_eq!(n, 0, "batch step ({kind:?} kernel) allocated {n} times");
+    }
 }
 
 /// Lockstep controller in the same thread: answers every published state with the command for

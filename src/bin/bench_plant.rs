@@ -1,5 +1,5 @@
 //! Plant / runtime benchmark. Prints tables: step cost (baseline and dispatched kernel) against
-//! the memory bound of its matrices, pacing lateness at
+//! the memory bound of its matrices, batched stepping (K runs) against the single step, pacing lateness at
 //! 1 kHz and 10 kHz, and the highest free-running rate with zero deadline misses.
 //!
 //! `cargo run --release --bin bench_plant -- [--ticks N] [--fifo] [--quick] [--wait W] [--lateness-only]`
@@ -24,10 +24,11 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use aeroplant::config::{builtin_with, Overrides};
+use aeroplant::plant::batch::BatchPlant;
 use aeroplant::plant::discrete::gemv_colmajor;
 use aeroplant::plant::kernels::{GemvKernel, KernelKind};
 use aeroplant::plant::synthetic::synthetic_aircraft;
-use aeroplant::plant::DiscretePlant;
+use aeroplant::plant::{DiscretePlant, StepOutcome};
 use aeroplant::runtime::io::{NoCommands, NoControl, NullSink};
 use aeroplant::runtime::{
     apply_realtime, Io, Mode, MonotonicClock, RealtimeSettings, RunEnd, Runtime, RuntimeSettings, TimingSummary,
@@ -285,6 +286,48 @@ fn step_cost_table(quick: bool) {
     }
 }
 
+/// Per-run cost of a [`BatchPlant`] step against the single step of the same plant (n = 140).
+fn batch_table(quick: bool) {
+    println!("\n## Batched stepping, n = 140 (min over interleaved bursts, ns)\n");
+    println!("| kernel | K | batch step | per run | single step | per run / single |");
+    println!("|---|---|---|---|---|---|");
+    let rounds = if quick { 20 } else { 100 };
+    let base = plant_of_size(140);
+    let (nc, ny) = (base.n_inputs(), base.n_outputs());
+    for kind in [KernelKind::best(), KernelKind::Baseline] {
+        let mut p = base.clone();
+        p.set_kernel(kind).unwrap();
+        let mut ys = vec![0.0; ny];
+        for k in [1usize, 8, 32] {
+            let mut b = BatchPlant::new(&p, k);
+            let mut single = p.clone();
+            let mut u = vec![0.0; nc * k];
+            let mut y = vec![0.0; ny * k];
+            let mut out = vec![StepOutcome::Ok; k];
+            let (mut t_b, mut t_s) = (f64::MAX, f64::MAX);
+            let mut s = 0u64;
+            for _ in 0..rounds {
+                t_b = t_b.min(min_ns(1, (400 / k).max(4), || {
+                    s += 1;
+                    for (i, v) in u.iter_mut().enumerate() {
+                        *v = 0.01 * (((s >> 9) + i as u64) & 1) as f64;
+                    }
+                    b.step(black_box(&u), &[], &mut y, &mut out);
+                    black_box(&y);
+                }));
+                t_s = t_s.min(min_ns(1, 400, || {
+                    s += 1;
+                    let uu = [0.01 * ((s >> 9) & 1) as f64, 0.0, -0.005];
+                    black_box(single.step(black_box(&uu), &mut ys));
+                }));
+            }
+            let per = t_b / k as f64;
+            println!("| {} | {k} | {t_b:.0} | {per:.0} | {t_s:.0} | {:.2} |", kind.name(), per / t_s);
+        }
+    }
+    println!("\nbatch step = [Φ Γ]·[X; U] (n × K, one blocked product) + clamps + guard per run + [C D] rows.");
+}
+
 /// User + system CPU time of the calling thread, ns.
 fn thread_cpu_ns() -> u64 {
     // SAFETY: getrusage fills the struct; RUSAGE_THREAD is Linux's per-thread usage.
@@ -459,6 +502,7 @@ fn main() {
     println!("build: {}", profile());
     if !a.lateness_only {
         step_cost_table(a.quick);
+        batch_table(a.quick);
     }
     if a.step_only {
         return;

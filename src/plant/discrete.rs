@@ -507,14 +507,14 @@ pub struct ActuatorInfo {
 }
 
 #[derive(Debug, Clone)]
-struct OutputMap {
-    sel: Vec<(usize, usize)>,
-    dense_rows: Vec<usize>,
-    hd: Vec<f64>,
+pub(crate) struct OutputMap {
+    pub(crate) sel: Vec<(usize, usize)>,
+    pub(crate) dense_rows: Vec<usize>,
+    pub(crate) hd: Vec<f64>,
     yd: Vec<f64>,
     /// Rows of the `delta_<surface>` outputs and the trim added to each.
-    offsets: Vec<(usize, f64)>,
-    totals: Option<TotalRows>,
+    pub(crate) offsets: Vec<(usize, f64)>,
+    pub(crate) totals: Option<TotalRows>,
 }
 
 impl OutputMap {
@@ -545,16 +545,30 @@ impl OutputMap {
     #[inline]
     fn eval(&mut self, kernel: &GemvKernel, z: &[f64], y: &mut [f64]) {
         kernel.gemv(&mut self.yd, &self.hd, z);
-        for (&r, &v) in self.dense_rows.iter().zip(&self.yd) {
+        Self::finish(&self.dense_rows, &self.sel, &self.offsets, &self.totals, &self.yd, z, y);
+    }
+
+    /// The outputs from the dense rows' product `yd` and [x; u] `z` (copies, trim, totals).
+    #[inline]
+    pub(crate) fn finish(
+        dense_rows: &[usize],
+        sel: &[(usize, usize)],
+        offsets: &[(usize, f64)],
+        totals: &Option<TotalRows>,
+        yd: &[f64],
+        z: &[f64],
+        y: &mut [f64],
+    ) {
+        for (&r, &v) in dense_rows.iter().zip(yd) {
             y[r] = v;
         }
-        for &(r, c) in &self.sel {
+        for &(r, c) in sel {
             y[r] = z[c];
         }
-        for &(r, t) in &self.offsets {
+        for &(r, t) in offsets {
             y[r] += t;
         }
-        if let Some(t) = &self.totals {
+        if let Some(t) = totals {
             let [iu, iw, it] = t.sources;
             let [v, a0, t0] = t.trim;
             y[t.first_row] = v + y[iu];
@@ -842,6 +856,13 @@ impl DiscretePlant {
     /// one state are not a product), 8 per entry.
     pub fn matrix_bytes_per_step(&self) -> usize {
         8 * (self.g.len() + self.out_map.hd.len())
+    }
+
+    /// What a [`super::batch::BatchPlant`] reuses: the kernel, [Φ | Γ], the output map, the
+    /// clamps, the trim, ‖x‖² bound, and the current [x; u].
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn parts(&self) -> (GemvKernel, &[f64], &OutputMap, &[ActuatorClamp], &[f64], f64, &[f64], &[f64]) {
+        (self.kernel, &self.g, &self.out_map, &self.clamps, &self.trim, self.max_norm_sq, &self.z, &self.y)
     }
 
     /// [Φ | Γ], column-major, n × (n + m): the matrix of the state update.

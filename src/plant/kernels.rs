@@ -139,6 +139,40 @@ impl GemvKernel {
     }
 }
 
+impl GemvKernel {
+    /// OUT = A Z for `k` columns: `out` is nr × k, `z` is nz × k, `a` is nr × nz, all
+    /// column-major (nr = out.len() / k, nz = z.len() / k). Column c of OUT is bit for bit
+    /// [`gemv`](Self::gemv) of column c of Z (the same fused chain per row, in the same order),
+    /// so a batched plant and the single plant with this kernel agree exactly. The AVX-512
+    /// kernel reads each block of A once per four columns of Z (48 rows × 4 columns of
+    /// accumulators); the others run one mat-vec per column. Allocation-free.
+    pub fn gemm(&self, out: &mut [f64], a: &[f64], z: &[f64], k: usize) {
+        if k == 0 {
+            return;
+        }
+        let (nr, nz) = (out.len() / k, z.len() / k);
+        assert!(out.len() == nr * k && z.len() == nz * k && a.len() == nr * nz, "gemm: shapes");
+        if nr == 0 {
+            return;
+        }
+        match self.kind {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: a GemvKernel of kind Avx512 is only built after is_x86_feature_detected!
+            // ("avx512f"); the shapes were checked above.
+            KernelKind::Avx512 => unsafe { x86::gemm_avx512(out, a, z, nr, nz, k) },
+            _ => {
+                if nz == 0 {
+                    out.fill(0.0);
+                    return;
+                }
+                for (o, zc) in out.chunks_exact_mut(nr).zip(z.chunks_exact(nz)) {
+                    self.gemv(o, a, zc);
+                }
+            }
+        }
+    }
+}
+
 /// γ_m = m u / (1 − m u), u = ε/2: the relative bound of a length-m dot product in floating point
 /// (any summation order, FMA or not), as a multiple of Σ|a_j z_j|.
 pub fn gamma(m: usize) -> f64 {
@@ -303,6 +337,85 @@ mod x86 {
         }
         // SAFETY: as above; only the `last` unmasked lanes are written.
         unsafe { _mm512_mask_storeu_pd(o.add(8 * (R - 1)), mask, acc[R - 1]) };
+    }
+
+    /// R registers of 8 rows (the last masked to `last` rows) times C columns of Z: each element a
+    /// fused chain over the columns of A in order, as [`block_avx512`] computes it.
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn gemm_block_avx512<const R: usize, const C: usize>(
+        out: &mut [f64],
+        a: &[f64],
+        z: &[f64],
+        nr: usize,
+        nz: usize,
+        i0: usize,
+        last: usize,
+        k0: usize,
+    ) {
+        debug_assert!((1..=8).contains(&last) && i0 + 8 * (R - 1) + last <= nr);
+        let mask: __mmask8 = (((1u16 << last) - 1) & 0xff) as u8;
+        let mut acc = [[_mm512_setzero_pd(); R]; C];
+        let p = a.as_ptr();
+        let zc: [&[f64]; C] = std::array::from_fn(|c| &z[(k0 + c) * nz..(k0 + c + 1) * nz]);
+        for j in 0..nz {
+            // SAFETY: i0 + 8(R−1) + last ≤ nr (caller), j < nz, a.len() = nr·nz: the full loads
+            // and the masked last load (only `last` lanes read) are inside `a`.
+            let col = unsafe { p.add(j * nr + i0) };
+            let mut v = [_mm512_setzero_pd(); R];
+            for (r, vr) in v.iter_mut().enumerate().take(R - 1) {
+                // SAFETY: see above.
+                *vr = unsafe { _mm512_loadu_pd(col.add(8 * r)) };
+            }
+            // SAFETY: see above.
+            v[R - 1] = unsafe { _mm512_maskz_loadu_pd(mask, col.add(8 * (R - 1))) };
+            for (acc_c, zcc) in acc.iter_mut().zip(&zc) {
+                let zb = _mm512_set1_pd(zcc[j]);
+                for (acc_r, vr) in acc_c.iter_mut().zip(&v) {
+                    *acc_r = _mm512_fmadd_pd(*vr, zb, *acc_r);
+                }
+            }
+        }
+        for (c, acc_c) in acc.iter().enumerate() {
+            let base = (k0 + c) * nr + i0;
+            let o = out[base..base + 8 * (R - 1) + last].as_mut_ptr();
+            for (r, acc_r) in acc_c.iter().enumerate().take(R - 1) {
+                // SAFETY: the slice above holds 8(R−1) + last elements.
+                unsafe { _mm512_storeu_pd(o.add(8 * r), *acc_r) };
+            }
+            // SAFETY: as above; only the `last` unmasked lanes are written.
+            unsafe { _mm512_mask_storeu_pd(o.add(8 * (R - 1)), mask, acc_c[R - 1]) };
+        }
+    }
+
+    /// OUT (nr × k) = A (nr × nz) Z (nz × k): row blocks of 48, column groups of 4.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn gemm_avx512(out: &mut [f64], a: &[f64], z: &[f64], nr: usize, nz: usize, k: usize) {
+        let mut i = 0;
+        while i < nr {
+            let rows = (nr - i).min(48);
+            let regs = rows.div_ceil(8);
+            let last = rows - 8 * (regs - 1);
+            let mut k0 = 0;
+            while k0 < k {
+                let cols = (k - k0).min(4);
+                macro_rules! go {
+                    ($(($r:literal, $c:literal))*) => {
+                        match (regs, cols) {
+                            // SAFETY: i + rows ≤ nr, k0 + cols ≤ k, shapes checked by the caller;
+                            // avx512f enabled here.
+                            $(($r, $c) => unsafe { gemm_block_avx512::<$r, $c>(out, a, z, nr, nz, i, last, k0) },)*
+                            _ => unreachable!(),
+                        }
+                    };
+                }
+                go!((1, 1)(1, 2)(1, 3)(1, 4)(2, 1)(2, 2)(2, 3)(2, 4)(3, 1)(3, 2)(3, 3)(3, 4)(4, 1)(4, 2)(4, 3)(4, 4)(
+                    5, 1
+                )(5, 2)(5, 3)(5, 4)(6, 1)(6, 2)(6, 3)(6, 4));
+                k0 += cols;
+            }
+            i += rows;
+        }
     }
 
     /// Rows in blocks of up to 24 registers (192 rows; the plant's n ≈ 140 is one block).

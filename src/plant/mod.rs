@@ -7,6 +7,7 @@
 //!
 //! * [`actuator`]: per-surface actuator dynamics (third order by default, second order as an
 //!   option), limits and the saturation of the discrete actuator state.
+//! * [`batch`]: [`batch::BatchPlant`], K runs of one discrete model stepped together.
 //! * [`discrete`]: the combined continuous system (input δ_cmd), balanced block-exponential ZOH,
 //!   spectral-radius check, [`DiscretePlant::step`], reset, initial conditions, divergence guard.
 //! * [`kernels`]: the mat-vec kernels of a step (baseline, AVX2 + FMA, AVX-512), chosen once
@@ -14,6 +15,7 @@
 //! * [`synthetic`]: deterministic synthetic models with the real output names (tests, bench).
 
 pub mod actuator;
+pub mod batch;
 pub mod discrete;
 pub mod gust_input;
 pub mod kernels;

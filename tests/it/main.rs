@@ -31,6 +31,7 @@ mod gust_sensors;
 mod harness;
 mod imports;
 mod op4;
+mod plant_batch;
 mod plant_discrete;
 mod plant_kernels;
 mod python_venv;
