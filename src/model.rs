@@ -167,8 +167,23 @@ impl Thrust {
     /// direction in body axes and CD0 the trim drag coefficient. The lift balance is the case's
     /// (its CL0); the thrust's normal component is taken as part of it.
     pub fn trim_throttle(&self, fc: &FlightCondition, s_ref: f64, cd0: f64, mass_kg: f64) -> f64 {
-        let along = self.direction_body[0] * fc.alpha0_rad.cos() + self.direction_body[2] * fc.alpha0_rad.sin();
-        let needed_n = fc.q() * s_ref * cd0 + mass_kg * fc.g * fc.gamma0_rad().sin();
+        self.throttle_at(fc.q(), fc.alpha0_rad, fc.gamma0_rad(), fc.g, s_ref, cd0, mass_kg)
+    }
+
+    /// [`Self::trim_throttle`] from the scalars of a trim: dynamic pressure `q_pa`, α0, γ0, g.
+    #[allow(clippy::too_many_arguments)]
+    pub fn throttle_at(
+        &self,
+        q_pa: f64,
+        alpha0_rad: f64,
+        gamma0_rad: f64,
+        g_m_s2: f64,
+        s_ref: f64,
+        cd0: f64,
+        mass_kg: f64,
+    ) -> f64 {
+        let along = self.direction_body[0] * alpha0_rad.cos() + self.direction_body[2] * alpha0_rad.sin();
+        let needed_n = q_pa * s_ref * cd0 + mass_kg * g_m_s2 * gamma0_rad.sin();
         needed_n / (along * self.max_n)
     }
 }
@@ -217,6 +232,12 @@ impl Case {
     pub fn has_unit_rigid_modes(&self) -> bool {
         self.modes.len() >= 6
             && self.modes[..6].iter().zip(RIGID_MODE_NAMES).all(|(m, n)| m.kind == ModeKind::Rigid && m.name == n)
+    }
+
+    /// True when the mode selection `mode_idx` starts with the case's six unit rigid modes, in
+    /// order: derivative substitution, T_A and the thrust's rigid columns need that.
+    pub fn selects_unit_rigid(&self, mode_idx: &[usize]) -> bool {
+        self.has_unit_rigid_modes() && mode_idx.len() >= 6 && mode_idx[..6] == [0, 1, 2, 3, 4, 5]
     }
 
     /// The model's command channels: the control surfaces, then the throttle when the case has

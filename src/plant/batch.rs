@@ -19,7 +19,7 @@
 //! The step allocates nothing, reads no clock and does no I/O.
 
 use super::actuator::ActuatorClamp;
-use super::discrete::{DiscretePlant, OutputMap, StepOutcome};
+use super::discrete::{state_diverged, DiscretePlant, OutputMap, StepOutcome};
 use super::kernels::{GemvKernel, KernelKind};
 
 /// K runs of one discrete plant, stepped together (see the module doc).
@@ -140,20 +140,8 @@ impl BatchPlant {
             for cl in &self.clamps {
                 saturated |= cl.apply(xn);
             }
-            // the single plant's ‖x⁺‖² (same eight partial sums, same order)
-            let mut part = [0.0f64; 8];
-            let mut chunks = xn.chunks_exact(8);
-            for ch in &mut chunks {
-                for (p, &v) in part.iter_mut().zip(ch) {
-                    *p += v * v;
-                }
-            }
-            for (p, &v) in part.iter_mut().zip(chunks.remainder()) {
-                *p += v * v;
-            }
-            let norm_sq = ((part[0] + part[1]) + (part[2] + part[3])) + ((part[4] + part[5]) + (part[6] + part[7]));
-            let finite = norm_sq.is_finite() || xn.iter().all(|v| v.is_finite());
-            if !finite || norm_sq.is_nan() || norm_sq > self.max_norm_sq {
+            // the single plant's divergence test (the same ‖x⁺‖², the same order)
+            if state_diverged(xn, self.max_norm_sq) {
                 self.diverged[c] = true;
                 self.live[c] = false;
                 outcomes[c] = StepOutcome::Diverged;

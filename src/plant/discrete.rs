@@ -460,6 +460,27 @@ impl std::fmt::Display for IcError {
 
 impl std::error::Error for IcError {}
 
+/// Whether the stepped state `x` leaves the divergence bound (‖x‖² > `max_norm_sq`) or is not
+/// finite. ‖x‖² is taken in eight interleaved partial sums (a fixed order, so the batch and the
+/// single plant decide alike; one chain would make the step wait on n add latencies); a
+/// non-finite entry makes the sum non-finite. Allocation-free.
+#[inline]
+pub(crate) fn state_diverged(x: &[f64], max_norm_sq: f64) -> bool {
+    let mut part = [0.0f64; 8];
+    let mut chunks = x.chunks_exact(8);
+    for c in &mut chunks {
+        for (p, &v) in part.iter_mut().zip(c) {
+            *p += v * v;
+        }
+    }
+    for (p, &v) in part.iter_mut().zip(chunks.remainder()) {
+        *p += v * v;
+    }
+    let norm_sq = ((part[0] + part[1]) + (part[2] + part[3])) + ((part[4] + part[5]) + (part[6] + part[7]));
+    let finite = norm_sq.is_finite() || x.iter().all(|v| v.is_finite());
+    !finite || norm_sq.is_nan() || norm_sq > max_norm_sq
+}
+
 /// out = A z for a column-major `A`, the baseline kernel (see [`super::kernels`]: fixed
 /// summation order, bit-reproducible, what every CPU runs).
 pub use super::kernels::gemv_baseline as gemv_colmajor;
@@ -725,21 +746,7 @@ impl DiscretePlant {
         for c in &self.clamps {
             saturated |= c.apply(xn);
         }
-        // ‖x⁺‖² in eight interleaved partial sums (a fixed order; one chain would make the
-        // step wait on n add latencies). A non-finite entry makes the sum non-finite.
-        let mut part = [0.0f64; 8];
-        let mut chunks = xn.chunks_exact(8);
-        for c in &mut chunks {
-            for (p, &v) in part.iter_mut().zip(c) {
-                *p += v * v;
-            }
-        }
-        for (p, &v) in part.iter_mut().zip(chunks.remainder()) {
-            *p += v * v;
-        }
-        let norm_sq = ((part[0] + part[1]) + (part[2] + part[3])) + ((part[4] + part[5]) + (part[6] + part[7]));
-        let finite = norm_sq.is_finite() || xn.iter().all(|v| v.is_finite());
-        if !finite || norm_sq.is_nan() || norm_sq > self.max_norm_sq {
+        if state_diverged(xn, self.max_norm_sq) {
             return self.diverge(y);
         }
         self.out_map.eval(&self.kernel, &self.zn, &mut self.yn);

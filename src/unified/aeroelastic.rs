@@ -468,7 +468,7 @@ fn rigid_aero_for(
     fc: &crate::model::FlightCondition,
     gusts: &[crate::model::GustAxis],
 ) -> Option<derivatives::RigidAero> {
-    let unit_rigid = case.has_unit_rigid_modes() && idx.len() >= 6 && idx[..6] == [0, 1, 2, 3, 4, 5];
+    let unit_rigid = case.selects_unit_rigid(idx);
     match (d, &case.mass, unit_rigid) {
         (Some(d), Some(m), true) => {
             Some(derivatives::rigid_aero(d, fc, &case.reference, m).with_gusts(d, fc, &case.reference, gusts))

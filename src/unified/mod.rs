@@ -381,7 +381,7 @@ pub fn build_at(
     let mode_names: Vec<String> = mode_idx.iter().map(|&i| case.modes[i].name.clone()).collect();
     let mode_kinds: Vec<ModeKind> = mode_idx.iter().map(|&i| case.modes[i].kind).collect();
     let generalized_mass: Vec<f64> = (0..n).map(|i| s.m[(i, i)]).collect();
-    let unit_rigid = case.has_unit_rigid_modes() && mode_idx.len() >= 6 && mode_idx[..6] == [0, 1, 2, 3, 4, 5];
+    let unit_rigid = case.selects_unit_rigid(mode_idx);
     let thrust_input = match (&case.thrust, d.or(case.derivatives.as_ref()), &case.mass, case.reference.s) {
         (Some(t), Some(d), Some(m), Some(s_ref)) => Some(crate::statespace::ThrustInput {
             max_n: t.max_n,

@@ -110,7 +110,7 @@ pub fn with_engine(
     let t = case.thrust.as_ref()?;
     let names: Vec<String> = mode_idx.iter().map(|&i| case.modes[i].name.clone()).collect();
     let kinds: Vec<ModeKind> = mode_idx.iter().map(|&i| case.modes[i].kind).collect();
-    let unit_rigid = case.has_unit_rigid_modes() && mode_idx.len() >= 6 && mode_idx[..6] == [0, 1, 2, 3, 4, 5];
+    let unit_rigid = case.selects_unit_rigid(mode_idx);
     let f = generalized_force(t, s, &names, &kinds, unit_rigid);
     Some(with_channel(s, aero, case.surfaces.len(), &f, q))
 }

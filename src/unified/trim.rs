@@ -82,9 +82,7 @@ pub struct ThrottleLaw {
 impl ThrottleLaw {
     /// The trim throttle at dynamic pressure `q_pa` with the trim's `alpha0_rad` and `cd0`.
     pub fn throttle(&self, q_pa: f64, alpha0_rad: f64, cd0: f64) -> f64 {
-        let d = &self.thrust.direction_body;
-        let along = d[0] * alpha0_rad.cos() + d[2] * alpha0_rad.sin();
-        (q_pa * self.s_ref_m2 * cd0 + self.mass_kg * self.g_m_s2 * self.gamma0_rad.sin()) / (along * self.thrust.max_n)
+        self.thrust.throttle_at(q_pa, alpha0_rad, self.gamma0_rad, self.g_m_s2, self.s_ref_m2, cd0, self.mass_kg)
     }
 }
 
