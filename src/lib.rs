@@ -32,6 +32,7 @@ pub mod envelope;
 pub mod fmu;
 pub mod io;
 pub mod model;
+pub mod par;
 pub mod plant;
 pub mod plot;
 pub mod rfa;

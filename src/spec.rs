@@ -567,28 +567,43 @@ pub fn prepare_gated(
         }
         _ => vec![None],
     };
-    let mut best: Option<(Prepared, GateReport)> = None;
-    let mut scored: Vec<crate::rfa::policy::LagCandidate> = Vec::new();
-    let mut refr: Option<gate::Reference> = None;
-    for n in counts.iter().copied() {
+    // Every count is fitted and gated on its own (on every core: each is the same computation
+    // as alone, so the choice below is the same on any thread count); the choice runs in
+    // count order. The largest counts take longest, so they are started first.
+    let fit_one = |n: Option<usize>| -> Result<Prepared, aeroelastic::PipelineError> {
         let mut o = opts.clone();
         if let (Some(p), Some(n)) = (&mut o.physics, n) {
             p.n_lags = Some(n);
         }
-        let prep = match aeroelastic::prepare(&l.case, mats, &o) {
-            Ok(p) => p,
+        aeroelastic::prepare(&l.case, mats, &o)
+    };
+    let nc = counts.len();
+    let mut fitted = crate::par::map_ordered(nc, None, &|i| fit_one(counts[nc - 1 - i]), &mut || {});
+    fitted.reverse();
+    let mut preps: Vec<Prepared> = Vec::with_capacity(nc);
+    for (n, r) in counts.iter().zip(fitted) {
+        match r {
+            Ok(p) => preps.push(p),
             // A count the table cannot support (too few k) is skipped while others remain.
             Err(aeroelastic::PipelineError::Fit { err: crate::rfa::RfaError::Underdetermined { .. }, .. })
-                if n.is_some() && counts.len() > 1 =>
-            {
-                continue
-            }
+                if n.is_some() && nc > 1 => {}
             Err(e) => return Err(e.into()),
-        };
-        if refr.is_none() {
-            refr = Some(gate::reference(&l.case, &prep, speeds, rho)?);
         }
-        let report = gate::compare(&l.case, &prep, refr.as_ref().expect("set above"), &spec.gate)?;
+    }
+    let refr = match preps.first() {
+        Some(p) => gate::reference(&l.case, p, speeds, rho)?,
+        None => return Err(bad("--lags", "no lag count could be fitted to the table".into())),
+    };
+    let reports = crate::par::map_ordered(
+        preps.len(),
+        None,
+        &|i| gate::compare(&l.case, &preps[i], &refr, &spec.gate),
+        &mut || {},
+    );
+    let mut best: Option<(Prepared, GateReport)> = None;
+    let mut scored: Vec<crate::rfa::policy::LagCandidate> = Vec::new();
+    for (prep, report) in preps.into_iter().zip(reports) {
+        let report = report?;
         if let Some(c) = prep.physics.as_ref().and_then(|p| p.candidates.first()) {
             scored.push(crate::rfa::policy::LagCandidate { gate_score: Some(report.score()), ..c.clone() });
         }

@@ -743,39 +743,16 @@ pub fn state_space_sweep(
     Ok(result_from("state-space", kind, &names, &pts, None, case.reference.b_semichord, opts))
 }
 
-/// `solve` at every point, on `threads` threads (None: every core) (points are independent; each is the same
-/// computation as alone, so the results are the same bits in any order), in sweep order;
-/// `progress` once per finished point (on this thread). The first error in sweep order wins.
+/// `solve` at every point, on `threads` threads (None: every core), in sweep order (see
+/// [`crate::par::map_ordered`]: the same bits in any order); `progress` once per finished point
+/// (on this thread). The first error in sweep order wins.
 fn solve_points<T: Send>(
     points: &[FlightPoint],
     threads: Option<usize>,
     solve: &(dyn Fn(&FlightPoint) -> Result<T, FlutterError> + Sync),
     progress: &mut dyn FnMut(),
 ) -> Result<Vec<T>, FlutterError> {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let workers = threads.unwrap_or(cores).min(points.len()).max(1);
-    let next = AtomicUsize::new(0);
-    let mut out: Vec<Option<Result<T, FlutterError>>> = (0..points.len()).map(|_| None).collect();
-    std::thread::scope(|sc| {
-        let (tx, rx) = std::sync::mpsc::channel();
-        for _ in 0..workers {
-            let tx = tx.clone();
-            let next = &next;
-            sc.spawn(move || loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                if i >= points.len() || tx.send((i, solve(&points[i]))).is_err() {
-                    break;
-                }
-            });
-        }
-        drop(tx);
-        for (i, r) in rx {
-            out[i] = Some(r);
-            progress();
-        }
-    });
-    out.into_iter().map(|r| r.expect("every point solved")).collect()
+    crate::par::map_ordered(points.len(), threads, &|i| solve(&points[i]), progress).into_iter().collect()
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -51,7 +51,8 @@ pub struct LagOptimisationReport {
 fn objective(prep: &Prep, rfa: &Rfa) -> f64 {
     let (mut s, mut cnt) = (0.0, 0usize);
     for (p, &idx) in prep.pos.iter().enumerate() {
-        let pk = Complex::new(0.0, prep.kp[p]);
+        // Q(ik) once per point (the same values `eval_element` gives element by element).
+        let q = rfa.eval(Complex::new(0.0, prep.kp[p]));
         let w = prep.wp[p];
         for i in 0..prep.m {
             for j in 0..prep.n {
@@ -59,9 +60,11 @@ fn objective(prep: &Prep, rfa: &Rfa) -> f64 {
                 if wij == 0.0 {
                     continue;
                 }
-                let d = (rfa.eval_element(pk, i, j) - prep.table.q[idx][(i, j)]).norm();
+                // |d|² directly (no hypot and square: the same value to rounding)
+                let d2 = (q[(i, j)] - prep.table.q[idx][(i, j)]).norm_sqr();
                 let wij = if prep.pointw.is_some() { prep.point_weight(p, i, j) } else { wij };
-                s += (wij * w * d).powi(2);
+                let ww = wij * w;
+                s += ww * ww * d2;
                 cnt += 1;
             }
         }
@@ -129,7 +132,7 @@ pub fn fit_optimised_lags(
         if let (FitMethod::MinimumState { .. }, Some(d)) = (&o.method, &best_d) {
             o.min_state_start = MinStateStart::D(d.clone());
         }
-        let Ok(prep) = Prep::new(table, &o) else {
+        let Ok(prep) = prep0.with_lags(&o) else {
             return f64::INFINITY; // duplicate roots after clamping
         };
         let rfa = match &o.method {

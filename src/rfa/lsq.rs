@@ -77,6 +77,9 @@ pub(crate) fn lstsq(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
 /// `row_end[j]` (optional, non-decreasing) says that rows ≥ `row_end[j]` of columns 0..=j are
 /// zero: the reflector of column j then only spans rows j..row_end[j] (stacked upper-triangular
 /// blocks ordered row-of-block-major have row_end[j] = (j+1)·n_blocks; it saves ~2/3 of the work).
+///
+/// The arithmetic is the column-at-a-time Householder QR's, operation for operation (every sum a
+/// chain in ascending row order), so the result does not depend on how the loops are grouped.
 pub(crate) fn small_lstsq(a: &mut [f64], m: usize, n: usize, b: &mut [f64], row_end: Option<&[usize]>) -> Vec<f64> {
     assert!(a.len() == m * n && b.len() == m, "small_lstsq: inconsistent sizes");
     if let Some(re) = row_end {
@@ -89,86 +92,122 @@ pub(crate) fn small_lstsq(a: &mut [f64], m: usize, n: usize, b: &mut [f64], row_
         let x = lstsq(&DMatrix::from_column_slice(m, n, a), &DMatrix::from_column_slice(m, 1, b));
         return x.column(0).iter().copied().collect();
     }
-    // Plain index loops: in an unoptimised build they are several times faster than iterator
-    // adaptor chains (slice indexing is built in; adaptors are function calls).
-    let orig_a = a.to_vec();
-    let orig_b = b.to_vec();
-    let mut scale = vec![1.0; n];
-    for (j, sc) in scale.iter_mut().enumerate() {
-        let off = j * m;
-        let mut s = 0.0;
-        for r in 0..m {
-            s += a[off + r] * a[off + r];
-        }
-        let s = s.sqrt();
-        if s > 0.0 {
-            *sc = 1.0 / s;
-            for r in 0..m {
-                a[off + r] /= s;
+    WORK.with(|w| {
+        let mut w = w.borrow_mut();
+        let w = &mut *w;
+        // The originals, for the SVD fallback.
+        w.orig_a.clear();
+        w.orig_a.extend_from_slice(a);
+        w.orig_b.clear();
+        w.orig_b.extend_from_slice(b);
+        w.scale.clear();
+        w.scale.resize(n, 1.0);
+        for (j, sc) in w.scale.iter_mut().enumerate() {
+            let col = &mut a[j * m..(j + 1) * m];
+            let s = col.iter().fold(0.0, |s, &x| s + x * x).sqrt();
+            if s > 0.0 {
+                *sc = 1.0 / s;
+                col.iter_mut().for_each(|x| *x /= s);
             }
         }
-    }
-    let mut diag = vec![0.0; n];
-    for j in 0..n {
-        let vo = j * m;
-        let me = row_end.map_or(m, |re| re[j].max(j + 1));
-        let mut alpha = 0.0;
-        for r in j..me {
-            alpha += a[vo + r] * a[vo + r];
-        }
-        let alpha = alpha.sqrt();
-        if alpha == 0.0 {
-            continue;
-        }
-        let beta = if a[vo + j] > 0.0 { -alpha } else { alpha };
-        a[vo + j] -= beta;
-        diag[j] = beta;
-        let mut vn2 = 0.0;
-        for r in j..me {
-            vn2 += a[vo + r] * a[vo + r];
-        }
-        if vn2 == 0.0 {
-            continue;
-        }
-        let tau = 2.0 / vn2;
-        for k in j + 1..n {
-            let co = k * m;
-            let mut s = 0.0;
-            for r in j..me {
-                s += a[vo + r] * a[co + r];
+        w.diag.clear();
+        w.diag.resize(n, 0.0);
+        for j in 0..n {
+            let me = row_end.map_or(m, |re| re[j].max(j + 1));
+            let (head, tail) = a.split_at_mut((j + 1) * m);
+            let v = &mut head[j * m + j..j * m + me];
+            let alpha = v.iter().fold(0.0, |s, &x| s + x * x).sqrt();
+            if alpha == 0.0 {
+                continue;
             }
-            s *= tau;
-            for r in j..me {
-                a[co + r] -= s * a[vo + r];
+            let beta = if v[0] > 0.0 { -alpha } else { alpha };
+            v[0] -= beta;
+            w.diag[j] = beta;
+            let vn2 = v.iter().fold(0.0, |s, &x| s + x * x);
+            if vn2 == 0.0 {
+                continue;
             }
+            let tau = 2.0 / vn2;
+            let v: &[f64] = v;
+            // Each later column (and b) gets a ← a − τ (v·a) v. Every dot is one chain over the
+            // rows in ascending order, as a column-at-a-time loop runs it; four columns' chains
+            // run side by side so that they overlap in the pipeline.
+            let rows = j..me;
+            let mut cols = tail.chunks_exact_mut(m);
+            while let (Some(c0), Some(c1), Some(c2), Some(c3)) = (cols.next(), cols.next(), cols.next(), cols.next()) {
+                let (c0, c1, c2, c3) =
+                    (&mut c0[rows.clone()], &mut c1[rows.clone()], &mut c2[rows.clone()], &mut c3[rows.clone()]);
+                let (mut s0, mut s1, mut s2, mut s3) = (0.0, 0.0, 0.0, 0.0);
+                for ((((&vr, x0), x1), x2), x3) in v.iter().zip(&*c0).zip(&*c1).zip(&*c2).zip(&*c3) {
+                    s0 += vr * x0;
+                    s1 += vr * x1;
+                    s2 += vr * x2;
+                    s3 += vr * x3;
+                }
+                for (c, s) in [(c0, s0), (c1, s1), (c2, s2), (c3, s3)] {
+                    reflect(c, v, s * tau);
+                }
+            }
+            // The 0–3 columns left (the four-at-a-time loop above consumed whole groups only).
+            let done = (n - j - 1) / 4 * 4;
+            for c in tail.chunks_exact_mut(m).skip(done) {
+                let c = &mut c[rows.clone()];
+                let s = v.iter().zip(&*c).fold(0.0, |s, (&vr, &x)| s + vr * x);
+                reflect(c, v, s * tau);
+            }
+            let bb = &mut b[rows];
+            let s = v.iter().zip(&*bb).fold(0.0, |s, (&vr, &x)| s + vr * x);
+            reflect(bb, v, s * tau);
         }
-        let mut s = 0.0;
-        for r in j..me {
-            s += a[vo + r] * b[r];
+        let dmax = w.diag.iter().fold(0.0f64, |acc, d| acc.max(d.abs()));
+        let dmin = w.diag.iter().fold(f64::INFINITY, |acc, d| acc.min(d.abs()));
+        if dmin.is_nan() || dmin <= RANK_TOL * dmax {
+            // A zero design (an element with zero weight at every point) has the minimum-norm
+            // solution 0; the SVD below would only find that out slowly.
+            if w.orig_a.iter().all(|&v| v == 0.0) {
+                return vec![0.0; n];
+            }
+            let x = svd_solve(
+                &DMatrix::from_column_slice(m, n, &w.orig_a),
+                &DMatrix::from_column_slice(m, 1, &w.orig_b),
+                &w.scale,
+            );
+            return x.column(0).iter().copied().collect();
         }
-        s *= tau;
-        for r in j..me {
-            b[r] -= s * a[vo + r];
+        // Back substitution in the equilibrated variables, then unscale.
+        let mut y = vec![0.0; n];
+        for i in (0..n).rev() {
+            let mut s = b[i];
+            for k in i + 1..n {
+                s -= a[k * m + i] * y[k];
+            }
+            y[i] = s / w.diag[i];
         }
+        y.iter_mut().zip(&w.scale).for_each(|(y, s)| *y *= s);
+        y
+    })
+}
+
+/// c ← c − s v (one Householder update of a column).
+#[inline]
+fn reflect(c: &mut [f64], v: &[f64], s: f64) {
+    for (x, &vr) in c.iter_mut().zip(v) {
+        *x -= s * vr;
     }
-    let dmax = diag.iter().fold(0.0f64, |acc, d| acc.max(d.abs()));
-    let dmin = diag.iter().fold(f64::INFINITY, |acc, d| acc.min(d.abs()));
-    if dmin.is_nan() || dmin <= RANK_TOL * dmax {
-        let x =
-            svd_solve(&DMatrix::from_column_slice(m, n, &orig_a), &DMatrix::from_column_slice(m, 1, &orig_b), &scale);
-        return x.column(0).iter().copied().collect();
-    }
-    // Back substitution in the equilibrated variables, then unscale.
-    let mut y = vec![0.0; n];
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= a[k * m + i] * y[k];
-        }
-        y[i] = s / diag[i];
-    }
-    y.iter_mut().zip(&scale).for_each(|(y, s)| *y *= s);
-    y
+}
+
+/// The buffers [`small_lstsq`] reuses between calls on a thread (it runs thousands of times
+/// per fit).
+#[derive(Default)]
+struct Work {
+    orig_a: Vec<f64>,
+    orig_b: Vec<f64>,
+    scale: Vec<f64>,
+    diag: Vec<f64>,
+}
+
+thread_local! {
+    static WORK: std::cell::RefCell<Work> = std::cell::RefCell::new(Work::default());
 }
 
 fn svd_solve(a: &DMatrix<f64>, b: &DMatrix<f64>, scale: &[f64]) -> DMatrix<f64> {

@@ -239,19 +239,33 @@ impl Rfa {
         let na = self.n_lag_states();
         let lag: Vec<Complex<f64>> = (0..na).map(|a| p / (p - self.r[a])).collect();
         let p2 = p * p;
-        DMatrix::from_fn(m, n, |i, j| {
-            let mut s = Complex::new(self.a0[(i, j)], 0.0) + p * self.a1[(i, j)] + p2 * self.a2[(i, j)];
-            for (a, l) in lag.iter().enumerate() {
-                s += l * (self.d[(i, a)] * self.e[(a, j)]);
+        // The lag states that feed column j (E's nonzeros; a Roger E has one per root in each
+        // column). A zero e_aj adds an exact ±0 to the sum, so skipping it leaves every value
+        // as the full sum over a gives it, in a fraction of the time.
+        let mut feeds: Vec<usize> = Vec::with_capacity(na);
+        let mut q = DMatrix::zeros(m, n);
+        for j in 0..n {
+            feeds.clear();
+            feeds.extend((0..na).filter(|&a| self.e[(a, j)] != 0.0));
+            for i in 0..m {
+                let mut s = Complex::new(self.a0[(i, j)], 0.0) + p * self.a1[(i, j)] + p2 * self.a2[(i, j)];
+                for &a in &feeds {
+                    s += lag[a] * (self.d[(i, a)] * self.e[(a, j)]);
+                }
+                q[(i, j)] = s;
             }
-            s
-        })
+        }
+        q
     }
 
     /// Element (i, j) of Q(p).
     pub fn eval_element(&self, p: Complex<f64>, i: usize, j: usize) -> Complex<f64> {
         let mut s = Complex::new(self.a0[(i, j)], 0.0) + p * self.a1[(i, j)] + p * p * self.a2[(i, j)];
         for a in 0..self.n_lag_states() {
+            // a zero e_aj adds an exact ±0 (see `eval`)
+            if self.e[(a, j)] == 0.0 {
+                continue;
+            }
             s += p / (p - self.r[a]) * (self.d[(i, a)] * self.e[(a, j)]);
         }
         s

@@ -55,9 +55,10 @@ pub(crate) fn solve_elements(prep: &Prep) -> (DMatrix<f64>, DMatrix<f64>, Vec<DM
             Some(pw) => {
                 let nu = design.ncols();
                 let mut x = DMatrix::zeros(nu, elems.len());
+                // every entry of both is written for each element
+                let mut a = vec![0.0; rows * nu];
+                let mut b = vec![0.0; rows];
                 for (c, &(i, j)) in elems.iter().enumerate() {
-                    let mut a = vec![0.0; rows * nu];
-                    let mut b = vec![0.0; rows];
                     for r in 0..rows {
                         let w = pw[r / 2][(i, j)];
                         b[r] = w * rhs[(r, c)];

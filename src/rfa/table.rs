@@ -234,7 +234,99 @@ pub(crate) struct Prep<'a> {
     /// Per fitted point (index into `pos`), per element weight (replaces `fitw` where set).
     pub pointw: Option<Vec<DMatrix<f64>>>,
     pub warnings: Vec<String>,
+    /// How many of `warnings` do not depend on the lag roots (the rest are [`lag_warnings`]).
+    base_warnings: usize,
     pub start: super::MinStateStart,
+}
+
+/// The lag roots of `opts` and the minimum-state checks that depend on them.
+fn lag_roots(opts: &FitOptions, m: usize, k_max: f64) -> Result<Vec<f64>, RfaError> {
+    let gamma = opts.lags.roots(k_max)?;
+    if let FitMethod::MinimumState { n_states, max_iter, tol } = &opts.method {
+        if *n_states == 0 {
+            return Err(RfaError::NoStates);
+        }
+        if gamma.len() != *n_states {
+            return Err(RfaError::LagCountMismatch { n_states: *n_states, n_roots: gamma.len() });
+        }
+        if *max_iter == 0 {
+            return Err(RfaError::InvalidOption {
+                name: "max_iter",
+                message: "0 (minimum-state needs at least one iteration)".into(),
+            });
+        }
+        if let super::MinStateStart::D(d0) = &opts.min_state_start {
+            if d0.shape() != (m, *n_states) || d0.iter().any(|x| !x.is_finite()) {
+                return Err(RfaError::InvalidOption {
+                    name: "min_state_start",
+                    message: format!(
+                        "D is {}×{}, must be a finite {m}×{n_states} (n_rows × n_states) matrix",
+                        d0.nrows(),
+                        d0.ncols()
+                    ),
+                });
+            }
+        }
+        if !(tol.is_finite() && *tol >= 0.0) {
+            return Err(RfaError::InvalidOption { name: "tol", message: format!("{tol} (must be finite and >= 0)") });
+        }
+    }
+    Ok(gamma)
+}
+
+/// Refuses a lag count the fitted points cannot determine (unknowns per element, worst case).
+fn check_unknowns(
+    table: &GafTable,
+    a1_fixed: &[bool],
+    use_a2: bool,
+    n_pos: usize,
+    n_lags: usize,
+) -> Result<(), RfaError> {
+    let nk = table.k.len();
+    // Unknown count per element (worst case over elements).
+    let any_free_a1 = a1_fixed.iter().any(|&f| !f);
+    let n_loc = usize::from(any_free_a1) + usize::from(use_a2);
+    let n_free = n_loc + n_lags;
+    let has_k0 = table.k[0] == 0.0;
+    let n_eq = 2 * n_pos + usize::from(has_k0);
+    let n_unk = n_free + usize::from(has_k0);
+    if n_eq <= n_unk {
+        let mut what = Vec::new();
+        if has_k0 {
+            what.push("A0 (from the k = 0 equation)".to_string());
+        }
+        if any_free_a1 {
+            what.push("A1".into());
+        }
+        if use_a2 {
+            what.push("A2".into());
+        }
+        what.push(format!("{n_lags} lag terms"));
+        let max_unknowns = n_eq.saturating_sub(1);
+        let message = format!(
+            "requested {n_lags} lag roots but only {nk} k values support at most {max_unknowns} unknowns per \
+             element ({n_eq} real equations: 2 per k > 0 with nonzero weight{}; this fit needs {n_unk}: {})",
+            if has_k0 { ", 1 at k = 0" } else { "" },
+            what.join(", ")
+        );
+        return Err(RfaError::Underdetermined { n_lags, max_unknowns, message });
+    }
+    Ok(())
+}
+
+/// Warnings about the lag roots themselves.
+fn lag_warnings(gamma: &[f64], k_max: f64) -> Vec<String> {
+    let mut warnings = Vec::new();
+    for (l, &g) in gamma.iter().enumerate() {
+        if g > 5.0 * k_max {
+            warnings.push(format!(
+                "lag root γ_{} = {g} is far above k_max = {k_max}: its term is nearly \
+                 indistinguishable from A1/A2 on the data",
+                l + 1
+            ));
+        }
+    }
+    warnings
 }
 
 impl<'a> Prep<'a> {
@@ -266,39 +358,7 @@ impl<'a> Prep<'a> {
             }
         }
 
-        let gamma = opts.lags.roots(k_max)?;
-        if let FitMethod::MinimumState { n_states, max_iter, tol } = &opts.method {
-            if *n_states == 0 {
-                return Err(RfaError::NoStates);
-            }
-            if gamma.len() != *n_states {
-                return Err(RfaError::LagCountMismatch { n_states: *n_states, n_roots: gamma.len() });
-            }
-            if *max_iter == 0 {
-                return Err(RfaError::InvalidOption {
-                    name: "max_iter",
-                    message: "0 (minimum-state needs at least one iteration)".into(),
-                });
-            }
-            if let super::MinStateStart::D(d0) = &opts.min_state_start {
-                if d0.shape() != (m, *n_states) || d0.iter().any(|x| !x.is_finite()) {
-                    return Err(RfaError::InvalidOption {
-                        name: "min_state_start",
-                        message: format!(
-                            "D is {}×{}, must be a finite {m}×{n_states} (n_rows × n_states) matrix",
-                            d0.nrows(),
-                            d0.ncols()
-                        ),
-                    });
-                }
-            }
-            if !(tol.is_finite() && *tol >= 0.0) {
-                return Err(RfaError::InvalidOption {
-                    name: "tol",
-                    message: format!("{tol} (must be finite and >= 0)"),
-                });
-            }
-        }
+        let gamma = lag_roots(opts, m, k_max)?;
 
         let w: Vec<f64> = match &opts.weights {
             None => vec![1.0; nk],
@@ -347,35 +407,8 @@ impl<'a> Prep<'a> {
             }
         }
 
-        // Unknown count per element (worst case over elements).
-        let any_free_a1 = a1_fixed.iter().any(|&f| !f);
-        let n_loc = usize::from(any_free_a1) + usize::from(opts.use_a2);
-        let n_free = n_loc + gamma.len();
+        check_unknowns(table, &a1_fixed, opts.use_a2, pos.len(), gamma.len())?;
         let has_k0 = table.k[0] == 0.0;
-        let n_eq = 2 * pos.len() + usize::from(has_k0);
-        let n_unk = n_free + usize::from(has_k0);
-        if n_eq <= n_unk {
-            let mut what = Vec::new();
-            if has_k0 {
-                what.push("A0 (from the k = 0 equation)".to_string());
-            }
-            if any_free_a1 {
-                what.push("A1".into());
-            }
-            if opts.use_a2 {
-                what.push("A2".into());
-            }
-            what.push(format!("{} lag terms", gamma.len()));
-            let n_lags = gamma.len();
-            let max_unknowns = n_eq.saturating_sub(1);
-            let message = format!(
-                "requested {n_lags} lag roots but only {nk} k values support at most {max_unknowns} unknowns per \
-                 element ({n_eq} real equations: 2 per k > 0 with nonzero weight{}; this fit needs {n_unk}: {})",
-                if has_k0 { ", 1 at k = 0" } else { "" },
-                what.join(", ")
-            );
-            return Err(RfaError::Underdetermined { n_lags, max_unknowns, message });
-        }
 
         let (a0, a0_source) = q0_of_valid(table);
         if has_k0 {
@@ -460,15 +493,8 @@ impl<'a> Prep<'a> {
                 Some(pos.iter().map(|&i| pw[i].clone()).collect())
             }
         };
-        for (l, &g) in gamma.iter().enumerate() {
-            if g > 5.0 * k_max {
-                warnings.push(format!(
-                    "lag root γ_{} = {g} is far above k_max = {k_max}: its term is nearly \
-                     indistinguishable from A1/A2 on the data",
-                    l + 1
-                ));
-            }
-        }
+        let base_warnings = warnings.len();
+        warnings.extend(lag_warnings(&gamma, k_max));
 
         Ok(Prep {
             table,
@@ -488,6 +514,40 @@ impl<'a> Prep<'a> {
             fitw,
             pointw,
             warnings,
+            base_warnings,
+            start: opts.min_state_start.clone(),
+        })
+    }
+
+    /// The same problem with the lag roots (and minimum-state start) of `opts`: equal to
+    /// `Prep::new(table, opts)` for options that differ from this problem's only in `lags` and
+    /// `min_state_start` (the table's checks, weights and normalisers do not depend on them and
+    /// are kept), at a fraction of the cost; the lag-root search builds one per evaluation.
+    pub fn with_lags(&self, opts: &FitOptions) -> Result<Prep<'a>, RfaError> {
+        let k_max = self.table.k_max();
+        let gamma = lag_roots(opts, self.m, k_max)?;
+        check_unknowns(self.table, &self.a1_fixed, self.use_a2, self.pos.len(), gamma.len())?;
+        let mut warnings = self.warnings[..self.base_warnings].to_vec();
+        warnings.extend(lag_warnings(&gamma, k_max));
+        Ok(Prep {
+            table: self.table,
+            m: self.m,
+            n: self.n,
+            pos: self.pos.clone(),
+            kp: self.kp.clone(),
+            wp: self.wp.clone(),
+            gamma,
+            use_a2: self.use_a2,
+            a0: self.a0.clone(),
+            a0_source: self.a0_source.clone(),
+            a1_fixed: self.a1_fixed.clone(),
+            a1_fix: self.a1_fix.clone(),
+            slope_k: self.slope_k,
+            norm: self.norm.clone(),
+            fitw: self.fitw.clone(),
+            pointw: self.pointw.clone(),
+            warnings,
+            base_warnings: self.base_warnings,
             start: opts.min_state_start.clone(),
         })
     }
