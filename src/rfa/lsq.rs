@@ -283,6 +283,62 @@ mod tests {
     }
 
     #[test]
+    fn small_lstsq_of_a_zero_design_is_zero_as_the_svd_gives_it() {
+        let (m, n) = (12, 5);
+        let b: Vec<f64> = (0..m).map(|i| (i as f64).sin()).collect();
+        let y = small_lstsq(&mut vec![0.0; m * n], m, n, &mut b.clone(), None);
+        let x = lstsq(&DMatrix::zeros(m, n), &DMatrix::from_column_slice(m, 1, &b));
+        assert_eq!(y, vec![0.0; n]);
+        assert!(x.iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn small_lstsq_groups_of_four_columns_equal_one_at_a_time() {
+        // 1..=9 unknowns: every remainder of the four-column groups; the column-at-a-time
+        // Householder QR written out here is the reference, bit for bit.
+        for n in 1..=9 {
+            let m = 3 * n + 2;
+            let a = DMatrix::from_fn(m, n, |i, j| {
+                ((i * 5 + j * 11) % 13) as f64 - 6.0 + (i as f64 * 0.37 + j as f64).cos()
+            });
+            let b: Vec<f64> = (0..m).map(|i| (i as f64 * 0.9).sin()).collect();
+            let y = small_lstsq(&mut a.as_slice().to_vec(), m, n, &mut b.clone(), None);
+            let (mut a, mut b) = (a.as_slice().to_vec(), b);
+            let mut scale = vec![1.0; n];
+            for j in 0..n {
+                let s = (0..m).fold(0.0, |s, r| s + a[j * m + r] * a[j * m + r]).sqrt();
+                scale[j] = 1.0 / s;
+                (0..m).for_each(|r| a[j * m + r] /= s);
+            }
+            let mut diag = vec![0.0; n];
+            for j in 0..n {
+                let alpha = (j..m).fold(0.0, |s, r| s + a[j * m + r] * a[j * m + r]).sqrt();
+                let beta = if a[j * m + j] > 0.0 { -alpha } else { alpha };
+                a[j * m + j] -= beta;
+                diag[j] = beta;
+                let tau = 2.0 / (j..m).fold(0.0, |s, r| s + a[j * m + r] * a[j * m + r]);
+                for k in j + 1..n {
+                    let s = (j..m).fold(0.0, |s, r| s + a[j * m + r] * a[k * m + r]) * tau;
+                    (j..m).for_each(|r| a[k * m + r] -= s * a[j * m + r]);
+                }
+                let s = (j..m).fold(0.0, |s, r| s + a[j * m + r] * b[r]) * tau;
+                (j..m).for_each(|r| b[r] -= s * a[j * m + r]);
+            }
+            let mut x = vec![0.0; n];
+            for i in (0..n).rev() {
+                let s = (i + 1..n).fold(b[i], |s, k| s - a[k * m + i] * x[k]);
+                x[i] = s / diag[i];
+            }
+            x.iter_mut().zip(&scale).for_each(|(x, s)| *x *= s);
+            assert_eq!(
+                y.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                x.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                "n = {n}"
+            );
+        }
+    }
+
+    #[test]
     fn small_lstsq_banded_equals_dense() {
         // Three stacked 4×4 upper-triangular blocks, rows ordered row-of-block-major.
         let (na, nb) = (4, 3);

@@ -618,6 +618,46 @@ mod tests {
     use super::*;
 
     #[test]
+    fn with_lags_is_new_with_those_lags() {
+        // A 3 × 2 table over 7 k with element weights, a slope-fixed row and point weights: the
+        // problem rebuilt in its lag roots equals the one built from scratch, field by field,
+        // and refuses what `new` refuses (a lag count the points cannot determine).
+        let ks = vec![0.0, 0.05, 0.1, 0.2, 0.4, 0.7, 1.0];
+        let q: Vec<DMatrix<Complex<f64>>> = ks
+            .iter()
+            .map(|&k: &f64| {
+                DMatrix::from_fn(3, 2, |i, j| {
+                    Complex::new(1.0 + i as f64 - k * k * (j as f64 + 0.5), k * (0.3 + i as f64) / (1.0 + k))
+                })
+            })
+            .collect();
+        let t = GafTable::new(ks.clone(), q).unwrap();
+        let mut o = FitOptions::roger(LagRule::List(vec![0.2, 0.6]));
+        o.point_weights =
+            Some(ks.iter().map(|&k| DMatrix::from_fn(3, 2, |i, j| 1.0 + k + (i * 2 + j) as f64 * 0.1)).collect());
+        let base = Prep::new(&t, &o).unwrap();
+        for lags in [vec![0.1], vec![0.05, 0.3, 9.0], vec![0.15, 0.45, 0.8]] {
+            let mut o2 = o.clone();
+            o2.lags = LagRule::List(lags.clone());
+            let (a, b) = (Prep::new(&t, &o2).unwrap(), base.with_lags(&o2).unwrap());
+            assert_eq!(a.gamma, b.gamma);
+            assert_eq!(a.warnings, b.warnings, "{lags:?}");
+            assert_eq!(
+                (&a.pos, &a.kp, &a.wp, &a.a1_fixed, &a.slope_k),
+                (&b.pos, &b.kp, &b.wp, &b.a1_fixed, &b.slope_k)
+            );
+            assert_eq!(
+                (&a.a0, &a.a1_fix, &a.norm, &a.fitw, &a.pointw),
+                (&b.a0, &b.a1_fix, &b.norm, &b.fitw, &b.pointw)
+            );
+        }
+        let mut o3 = o.clone();
+        o3.lags = LagRule::List((1..=12).map(|l| 0.1 * l as f64).collect());
+        assert_eq!(Prep::new(&t, &o3).err(), base.with_lags(&o3).err());
+        assert!(matches!(base.with_lags(&o3), Err(RfaError::Underdetermined { .. })));
+    }
+
+    #[test]
     fn lag_rules_match_the_notes() {
         // formulation.md §2: ZAERO n = 5, k_max = 1 → 0.0472, 0.1889, 0.4250, 0.7556, 1.1806.
         let g = LagRule::Zaero { n: 5 }.roots(1.0).unwrap();
