@@ -68,15 +68,14 @@ pub fn longitudinal(d: &Derivatives, fc: &FlightCondition, r: &Reference, m: &Ma
     let xq = -d.cd_q * c2v * q_s / mass;
     let zu = -(d.cl_u + 2.0 * d.cl0) * q_s / (mass * v);
     let zw = -(d.cl_alpha + d.cd0) * q_s / (mass * v);
-    let zwd = -d.cl_alphadot * c2v * q_s / (mass * v);
     let zq = -d.cl_q * c2v * q_s / mass;
     let mu = (d.cm_u + 2.0 * d.cm0) * q_s * c / (v * iyy);
     let mw = d.cm_alpha * q_s * c / (v * iyy);
-    let mwd = d.cm_alphadot * c2v * q_s * c / (v * iyy);
     let mq = d.cm_q * c2v * q_s * c / iyy;
 
     // ẇ row before division by (1 − Z_ẇ)
-    let den = 1.0 - zwd;
+    let rows = LongRows::new(d, fc, r, m);
+    let (den, mwd) = (rows.den, rows.mwd);
     let w_row = [zu / den, zw / den, (v + zq) / den, -g * theta.sin() / den];
     let a = DMatrix::from_row_slice(
         4,
@@ -106,13 +105,11 @@ pub fn longitudinal(d: &Derivatives, fc: &FlightCondition, r: &Reference, m: &Ma
         for (col, (cl, cdr, cm, scale)) in
             [(cd.cl, cd.cd, cd.cm, 1.0), (cd.cl_dot, cd.cd_dot, cd.cm_dot, c2v)].into_iter().enumerate()
         {
-            let xd = -cdr * scale * q_s / mass;
-            let zd = -cl * scale * q_s / mass / den;
-            let md = cm * scale * q_s * c / iyy;
             let k = col * nc + j;
-            b[(0, k)] = xd;
-            b[(1, k)] = zd;
-            b[(2, k)] = md + mwd * zd;
+            let column = rows.input(-cdr * scale * q_s / mass, -cl * scale * q_s / mass, cm * scale * q_s * c / iyy);
+            for (i, v) in column.into_iter().enumerate() {
+                b[(i, k)] = v;
+            }
         }
     }
     Classical { states: ["u", "w", "q", "theta"], a, b }
@@ -148,65 +145,123 @@ pub fn with_engine(
         }
         Classical { b, ..c }
     };
-    // Longitudinal: the ẇ row is divided by 1 − Z_ẇ, q̇ takes M_ẇ ẇ.
-    let v = fc.v;
-    let q_s = fc.q() * r.s.expect("S");
-    let c2v = r.c_ref / (2.0 * v);
-    let zwd = -d.cl_alphadot * c2v * q_s / (m.m * v);
-    let mwd = d.cm_alphadot * c2v * q_s * r.c_ref / (v * m.iyy);
-    let zd = z_s / m.m / (1.0 - zwd);
-    let long = grow(long, [x_s / m.m, zd, mb[1] / m.iyy + mwd * zd, 0.0]);
-    // Lateral: the β̇ row is divided by V − Y_β̇; primed L′, N′ with L′_β̇, N′_β̇ on β̇.
-    let span = r.b_span.expect("b_span");
-    let b2v = span / (2.0 * v);
-    let (ixx, izz, ixz) = stability_inertia(m, fc.alpha0_rad);
-    let (i1, i2) = (ixz / ixx, ixz / izz);
-    let den_i = 1.0 - i1 * i2;
-    let lp = |lv: f64, nv: f64| (lv + i1 * nv) / den_i;
-    let np = |lv: f64, nv: f64| (nv + i2 * lv) / den_i;
-    let coef_l = |c: f64| q_s * span * c / ixx;
-    let coef_n = |c: f64| q_s * span * c / izz;
-    let lbd = lp(coef_l(d.cl_betadot * b2v), coef_n(d.cn_betadot * b2v));
-    let nbd = np(coef_l(d.cl_betadot * b2v), coef_n(d.cn_betadot * b2v));
-    let ybd = q_s * d.cy_betadot * b2v / m.m;
-    let yd = f[1] / m.m / (v - ybd);
-    let ld = lp(l_s / ixx, n_s / izz) + lbd * yd;
-    let nd = np(l_s / ixx, n_s / izz) + nbd * yd;
-    let lat = grow(lat, [yd, ld, nd, 0.0]);
+    // The thrust's force and moment per unit mass and inertia, through the same rows as a
+    // surface's (the ẇ and β̇ divisions, the primed rolling and yawing moments).
+    let long_col = LongRows::new(d, fc, r, m).input(x_s / m.m, z_s / m.m, mb[1] / m.iyy);
+    let long = grow(long, [long_col[0], long_col[1], long_col[2], 0.0]);
+    let lat_rows = LatRows::new(d, fc, r, m);
+    let lat_col = lat_rows.input(f[1] / m.m, l_s / lat_rows.ixx, n_s / lat_rows.izz);
+    let lat = grow(lat, [lat_col[0], lat_col[1], lat_col[2], 0.0]);
     (long, lat)
+}
+
+/// What the longitudinal rows do to every input column: the ẇ row is divided by 1 − Z_ẇ and
+/// q̇ takes M_ẇ ẇ.
+struct LongRows {
+    /// 1 − Z_ẇ.
+    den: f64,
+    /// M_ẇ.
+    mwd: f64,
+}
+
+impl LongRows {
+    fn new(d: &Derivatives, fc: &FlightCondition, r: &Reference, m: &MassProps) -> Self {
+        let v = fc.v;
+        let q_s = fc.q() * r.s.expect("S");
+        let c2v = r.c_ref / (2.0 * v);
+        let zwd = -d.cl_alphadot * c2v * q_s / (m.m * v);
+        let mwd = d.cm_alphadot * c2v * q_s * r.c_ref / (v * m.iyy);
+        LongRows { den: 1.0 - zwd, mwd }
+    }
+
+    /// The (u̇, ẇ, q̇) column of an input with force X/m, Z/m and moment M/I_yy.
+    fn input(&self, x: f64, z: f64, moment: f64) -> [f64; 3] {
+        let zd = z / self.den;
+        [x, zd, moment + self.mwd * zd]
+    }
+}
+
+/// What the lateral rows do to every input column: the β̇ row is divided by V − Y_β̇, and the
+/// rolling and yawing moments are primed (L′, N′) and take L′_β̇, N′_β̇ on β̇.
+struct LatRows {
+    q_s: f64,
+    span: f64,
+    b2v: f64,
+    ixx: f64,
+    izz: f64,
+    i1: f64,
+    i2: f64,
+    den_i: f64,
+    /// V − Y_β̇.
+    den: f64,
+    lbd: f64,
+    nbd: f64,
+}
+
+impl LatRows {
+    fn new(d: &Derivatives, fc: &FlightCondition, r: &Reference, m: &MassProps) -> Self {
+        let v = fc.v;
+        let q_s = fc.q() * r.s.expect("S");
+        let span = r.b_span.expect("b_span");
+        let (ixx, izz, ixz) = stability_inertia(m, fc.alpha0_rad);
+        let b2v = span / (2.0 * v);
+        let (i1, i2) = (ixz / ixx, ixz / izz);
+        let den_i = 1.0 - i1 * i2;
+        let ybd = q_s * d.cy_betadot * b2v / m.m;
+        let mut rows = LatRows { q_s, span, b2v, ixx, izz, i1, i2, den_i, den: v - ybd, lbd: 0.0, nbd: 0.0 };
+        let (lv, nv) = (rows.l(d.cl_betadot * b2v), rows.n(d.cn_betadot * b2v));
+        (rows.lbd, rows.nbd) = (rows.lp(lv, nv), rows.np(lv, nv));
+        rows
+    }
+
+    /// L / I_xx of a rolling-moment coefficient.
+    fn l(&self, coef: f64) -> f64 {
+        self.q_s * self.span * coef / self.ixx
+    }
+    /// N / I_zz of a yawing-moment coefficient.
+    fn n(&self, coef: f64) -> f64 {
+        self.q_s * self.span * coef / self.izz
+    }
+    /// L′ from L/I_xx and N/I_zz.
+    fn lp(&self, lv: f64, nv: f64) -> f64 {
+        (lv + self.i1 * nv) / self.den_i
+    }
+    /// N′ from L/I_xx and N/I_zz.
+    fn np(&self, lv: f64, nv: f64) -> f64 {
+        (nv + self.i2 * lv) / self.den_i
+    }
+
+    /// The (β̇, ṗ, ṙ) column of an input with side force Y/m, L/I_xx and N/I_zz.
+    fn input(&self, y: f64, lv: f64, nv: f64) -> [f64; 3] {
+        let yd = y / self.den;
+        [yd, self.lp(lv, nv) + self.lbd * yd, self.np(lv, nv) + self.nbd * yd]
+    }
 }
 
 /// Lateral-directional (β, p, r, φ).
 pub fn lateral(d: &Derivatives, fc: &FlightCondition, r: &Reference, m: &MassProps) -> Classical {
     let v = fc.v;
     let q_s = fc.q() * r.s.expect("S");
-    let span = r.b_span.expect("b_span");
     let mass = m.m;
     let theta = fc.theta0_rad - fc.alpha0_rad;
     let g = fc.g;
-    let (ixx, izz, ixz) = stability_inertia(m, fc.alpha0_rad);
-    let b2v = span / (2.0 * v);
+    let rows = LatRows::new(d, fc, r, m);
+    let b2v = rows.b2v;
 
     // Dimensional derivatives per unit mass / inertia.
     let yb = q_s * d.cy_beta / mass;
-    let ybd = q_s * d.cy_betadot * b2v / mass;
     let yp = q_s * d.cy_p * b2v / mass;
     let yr = q_s * d.cy_r * b2v / mass;
-    let l = |coef: f64| q_s * span * coef / ixx;
-    let n = |coef: f64| q_s * span * coef / izz;
-    let (i1, i2) = (ixz / ixx, ixz / izz);
-    let den_i = 1.0 - i1 * i2;
-    let lp = |lv: f64, nv: f64| (lv + i1 * nv) / den_i;
-    let np = |lv: f64, nv: f64| (nv + i2 * lv) / den_i;
+    let (l, n) = (|coef: f64| rows.l(coef), |coef: f64| rows.n(coef));
+    let (lp, np) = (|lv: f64, nv: f64| rows.lp(lv, nv), |lv: f64, nv: f64| rows.np(lv, nv));
 
-    let den = v - ybd;
+    let den = rows.den;
     let beta_row = [yb / den, yp / den, (yr - v) / den, g * theta.cos() / den];
     let lb = lp(l(d.cl_beta), n(d.cn_beta));
-    let lbd = lp(l(d.cl_betadot * b2v), n(d.cn_betadot * b2v));
+    let (lbd, nbd) = (rows.lbd, rows.nbd);
     let lpp = lp(l(d.cl_p * b2v), n(d.cn_p * b2v));
     let lr = lp(l(d.cl_r * b2v), n(d.cn_r * b2v));
     let nb = np(l(d.cl_beta), n(d.cn_beta));
-    let nbd = np(l(d.cl_betadot * b2v), n(d.cn_betadot * b2v));
     let npp = np(l(d.cl_p * b2v), n(d.cn_p * b2v));
     let nr = np(l(d.cl_r * b2v), n(d.cn_r * b2v));
     let a = DMatrix::from_row_slice(
@@ -237,13 +292,11 @@ pub fn lateral(d: &Derivatives, fc: &FlightCondition, r: &Reference, m: &MassPro
         for (col, (cy, cl, cn, scale)) in
             [(cd.cy, cd.cl_roll, cd.cn, 1.0), (cd.cy_dot, cd.cl_roll_dot, cd.cn_dot, b2v)].into_iter().enumerate()
         {
-            let yd = q_s * cy * scale / mass / den;
-            let ld = lp(l(cl * scale), n(cn * scale));
-            let nd = np(l(cl * scale), n(cn * scale));
             let k = col * nc + j;
-            b[(0, k)] = yd;
-            b[(1, k)] = ld + lbd * yd;
-            b[(2, k)] = nd + nbd * yd;
+            let column = rows.input(q_s * cy * scale / mass, l(cl * scale), n(cn * scale));
+            for (i, v) in column.into_iter().enumerate() {
+                b[(i, k)] = v;
+            }
         }
     }
     Classical { states: ["beta", "p", "r", "phi"], a, b }
