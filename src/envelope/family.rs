@@ -246,7 +246,7 @@ impl ModelFamily {
             aero_fit: &aero_fit,
             enforce_invariance: self.enforce_invariance,
         };
-        let (assembled, aero, invariance) =
+        let crate::unified::aeroelastic::Finished { assembled, aero, invariance, .. } =
             finish_parts(&case, parts, &flight, d.as_ref()).map_err(|e| EnvelopeError::Assembly(e.to_string()))?;
         let mut warnings: Vec<String> = mach_warn.into_iter().collect();
         if c.v_m_s < self.v_fit_min_m_s * (1.0 - 1e-12) {

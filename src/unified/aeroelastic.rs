@@ -488,17 +488,26 @@ pub struct Parts<'a> {
     pub enforce_invariance: bool,
 }
 
+/// What [`finish_parts`] assembled: the model, the aerodynamics it used (with the engine's
+/// channel, when the case has one: [`super::thrust::with_engine`]), the structure over the
+/// model's channels when the engine added one (otherwise the parts' own), and the invariance
+/// correction.
+pub struct Finished {
+    pub assembled: super::Assembled,
+    pub aero: AeroMatrices,
+    pub engine_structure: Option<Structure>,
+    pub invariance: Option<f64>,
+}
+
 /// Substitute the derivatives `d` (at the trim of `fc`) into `parts.aero_fit` and assemble at
 /// `fc`: the one assembly every flight condition goes through (the case's own, a sweep point,
-/// `--at`, a plant moving through its envelope). Returns the model, the aerodynamics it used
-/// (with the engine's channel, when the case has one: [`super::thrust::with_engine`]) and the
-/// invariance correction.
+/// `--at`, a plant moving through its envelope).
 pub fn finish_parts(
     case: &Case,
     parts: Parts<'_>,
     fc: &crate::model::FlightCondition,
     d: Option<&crate::model::Derivatives>,
-) -> Result<(super::Assembled, AeroMatrices, Option<f64>), PipelineError> {
+) -> Result<Finished, PipelineError> {
     let mut aero = parts.aero_fit.clone();
     let mut invariance = None;
     if let Some(r) = rigid_aero_for(case, d, parts.mode_idx, fc, &parts.aero_fit.gusts) {
@@ -508,14 +517,16 @@ pub fn finish_parts(
                 Some(aero.enforce_rigid_invariance(fc.theta0_rad, fc.gamma0_rad(), case.reference.b_semichord));
         }
     }
-    let assembled = match super::thrust::with_engine(case, fc.q(), parts.mode_idx, parts.structure, &aero) {
-        Some((structure, with_engine)) => {
-            aero = with_engine;
-            super::build_at(case, fc, d, parts.scenario, parts.mode_idx, &structure, &aero)?
-        }
-        None => super::build_at(case, fc, d, parts.scenario, parts.mode_idx, parts.structure, &aero)?,
-    };
-    Ok((assembled, aero, invariance))
+    let (assembled, engine_structure) =
+        match super::thrust::with_engine(case, fc.q(), parts.mode_idx, parts.structure, &aero) {
+            Some((structure, with_engine)) => {
+                aero = with_engine;
+                let assembled = super::build_at(case, fc, d, parts.scenario, parts.mode_idx, &structure, &aero)?;
+                (assembled, Some(structure))
+            }
+            None => (super::build_at(case, fc, d, parts.scenario, parts.mode_idx, parts.structure, &aero)?, None),
+        };
+    Ok(Finished { assembled, aero, engine_structure, invariance })
 }
 
 impl Prepared {
@@ -546,15 +557,8 @@ pub fn finish_with(
     fc: &crate::model::FlightCondition,
     d: Option<&crate::model::Derivatives>,
 ) -> Result<AssemblyResult, PipelineError> {
-    let (assembled, aero, invariance) = finish_parts(case, prep.parts(), fc, d)?;
-    // The structure over the model's channels (the engine's M_c column is zero).
-    let structure = match case.thrust {
-        Some(_) => Structure {
-            m_c: prep.structure.m_c.clone().insert_column(case.surfaces.len(), 0.0),
-            ..prep.structure.clone()
-        },
-        None => prep.structure.clone(),
-    };
+    let Finished { assembled, aero, engine_structure, invariance } = finish_parts(case, prep.parts(), fc, d)?;
+    let structure = engine_structure.unwrap_or_else(|| prep.structure.clone());
     Ok(AssemblyResult {
         assembled,
         mode_idx: prep.mode_idx.clone(),
