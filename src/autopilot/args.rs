@@ -192,7 +192,7 @@ impl BridgeArgs {
         serve: &mut dyn FnMut(&mut dyn VehicleRun, &mut SurfaceMap) -> Result<()>,
     ) -> Result<()> {
         let mut v = Vehicle::connect(t, timeout, step_s, home, self.keep_state)?;
-        let mut map = SurfaceMap::load(map_path, v.info())?;
+        let mut map = SurfaceMap::load(map_path, v.info(), &v.trim)?;
         serve(&mut v, &mut map)
     }
 }

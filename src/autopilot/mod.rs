@@ -72,14 +72,15 @@ pub struct SurfaceMap {
     mapping: Mapping,
     /// Plant index of each of the table's surfaces.
     to_plant: Vec<usize>,
-    /// The plant's throttle channel and its trim throttle (from `Info.flight`).
+    /// The plant's throttle channel and its trim throttle (the vehicle's [`TrimPoint`]).
     throttle: Option<(usize, f64)>,
     scratch: Vec<f64>,
 }
 
 impl SurfaceMap {
-    /// Reads the table `path` and checks it against the plant's surfaces.
-    pub fn load(path: &std::path::Path, info: &Info) -> Result<Self> {
+    /// Reads the table `path` and checks it against the plant's surfaces; `trim` is the
+    /// vehicle's (its deflections in `info.surfaces` order).
+    pub fn load(path: &std::path::Path, info: &Info, trim: &TrimPoint) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| anyhow!("{}: {e}", path.display()))?;
         let table: MappingTable = toml::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
         let names: Vec<&str> = info.surfaces.iter().map(|s| s.name.as_str()).collect();
@@ -97,13 +98,10 @@ impl SurfaceMap {
                 t.channel
             ),
             (Some(_), Some(i)) => {
-                let trim =
-                    info.flight.as_ref().and_then(|f| f.trim_deflections_rad.get(i).copied()).ok_or_else(|| {
-                        anyhow!(
-                            "the plant's Info has no trim throttle (its model artifact is older: assemble it again)"
-                        )
-                    })?;
-                Some((i, trim))
+                let t0 = trim.deflections_rad.get(i).copied().ok_or_else(|| {
+                    anyhow!("the plant's trim has no throttle entry (its model artifact is older: assemble it again)")
+                })?;
+                Some((i, t0))
             }
             (None, _) => None,
         };
