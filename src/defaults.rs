@@ -189,3 +189,9 @@ pub const CAMPAIGN_EXCEEDANCE_FRACTIONS: &[f64] = &[0.5];
 /// Progress lines of a campaign whose stderr is not a terminal (a log file, a batch job): one
 /// per tenth of the runs keeps a Slurm log readable for a thousand runs.
 pub const CAMPAIGN_PROGRESS_LINES: usize = 10;
+
+/// Runs a campaign job steps in lockstep through one batched plant (`aeroplant campaign
+/// --batch`): at K = 32 a run of the n = 140 plant costs about 0.4 of its single step, where the
+/// AVX-512 register tile (32 runs) is full; more runs per block add nothing per run and only
+/// delay the first finished rows (`bench_plant --step-only`, `bench_campaign`).
+pub const CAMPAIGN_BATCH_RUNS: usize = 32;

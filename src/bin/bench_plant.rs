@@ -286,25 +286,105 @@ fn step_cost_table(quick: bool) {
     }
 }
 
-/// Per-run cost of a [`BatchPlant`] step against the single step of the same plant (n = 140).
+/// Independent FMA chains of the peak-rate micro-benchmark: more than the FMA latency (4
+/// cycles on Zen 5) times the FMA pipes (2), fewer than the registers.
+const FMA_CHAINS: usize = 16;
+
+/// `iters` rounds of [`FMA_CHAINS`] independent 8-wide fused multiply-adds (no loads, no
+/// dependency between the chains).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn fma512_chains(iters: usize) -> f64 {
+    use std::arch::x86_64::*;
+    let mut acc = [_mm512_set1_pd(1.0); FMA_CHAINS];
+    let (m, a) = (_mm512_set1_pd(black_box(0.999_999)), _mm512_set1_pd(black_box(1e-9)));
+    for _ in 0..iters {
+        for r in acc.iter_mut() {
+            *r = _mm512_fmadd_pd(*r, m, a);
+        }
+    }
+    let mut s = _mm512_setzero_pd();
+    for r in acc {
+        s = _mm512_add_pd(s, r);
+    }
+    _mm512_reduce_add_pd(s)
+}
+
+/// As [`fma512_chains`], 4-wide (AVX2 + FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn fma256_chains(iters: usize) -> f64 {
+    use std::arch::x86_64::*;
+    let mut acc = [_mm256_set1_pd(1.0); FMA_CHAINS];
+    let (m, a) = (_mm256_set1_pd(black_box(0.999_999)), _mm256_set1_pd(black_box(1e-9)));
+    for _ in 0..iters {
+        for r in acc.iter_mut() {
+            *r = _mm256_fmadd_pd(*r, m, a);
+        }
+    }
+    let mut out = [0.0f64; 4];
+    let mut s = _mm256_setzero_pd();
+    for r in acc {
+        s = _mm256_add_pd(s, r);
+    }
+    // SAFETY: 4 doubles into a local array of 4.
+    unsafe { _mm256_storeu_pd(out.as_mut_ptr(), s) };
+    out.iter().sum()
+}
+
+/// Peak FMA instructions per ns of `kind`'s vector width (AVX-512: 8 doubles, AVX2: 4), the
+/// minimum time over `rounds` bursts of independent chains; None for the baseline (no FMA).
+fn fma_peak_per_ns(kind: KernelKind, rounds: usize) -> Option<f64> {
+    const ITERS: usize = 20_000;
+    let mut best = f64::MAX;
+    for _ in 0..rounds {
+        let t = Instant::now();
+        let v = match kind {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the kernel kinds are only chosen when available (avx512f detected).
+            KernelKind::Avx512 if kind.available() => unsafe { fma512_chains(black_box(ITERS)) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: avx2 + fma detected.
+            KernelKind::Avx2Fma if kind.available() => unsafe { fma256_chains(black_box(ITERS)) },
+            _ => return None,
+        };
+        black_box(v);
+        best = best.min(t.elapsed().as_nanos() as f64);
+    }
+    Some((FMA_CHAINS * ITERS) as f64 / best)
+}
+
+/// Per-run cost of a [`BatchPlant`] step (n = 140) against the single step of the same plant
+/// with the same kernel and with the baseline kernel, and against the compute roof.
 fn batch_table(quick: bool) {
     println!("\n## Batched stepping, n = 140 (min over interleaved bursts, ns)\n");
-    println!("| kernel | K | batch step | per run | single step | per run / single |");
-    println!("|---|---|---|---|---|---|");
     let rounds = if quick { 20 } else { 100 };
     let base = plant_of_size(140);
     let (nc, ny) = (base.n_inputs(), base.n_outputs());
-    for kind in [KernelKind::best(), KernelKind::Baseline] {
+    let best = KernelKind::best();
+    let mut kinds = vec![best];
+    if best != KernelKind::Baseline {
+        kinds.push(KernelKind::Baseline);
+    }
+    let mut pb = base.clone();
+    pb.set_kernel(KernelKind::Baseline).unwrap();
+    let peaks: Vec<Option<f64>> = kinds.iter().map(|&k| fma_peak_per_ns(k, rounds * 2)).collect();
+    println!(
+        "| kernel | K | batch step | per run | single step (same kernel) | per run / single | single step (baseline) | per run / baseline single | roof per run | per run / roof | 0.3 × single | 0.3 × single reachable |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for (&kind, peak) in kinds.iter().zip(&peaks) {
         let mut p = base.clone();
         p.set_kernel(kind).unwrap();
         let mut ys = vec![0.0; ny];
-        for k in [1usize, 8, 32] {
+        for k in [1usize, 8, 16, 32, 64] {
             let mut b = BatchPlant::new(&p, k);
             let mut single = p.clone();
+            let mut single_base = pb.clone();
             let mut u = vec![0.0; nc * k];
             let mut y = vec![0.0; ny * k];
             let mut out = vec![StepOutcome::Ok; k];
-            let (mut t_b, mut t_s) = (f64::MAX, f64::MAX);
+            let (mut t_b, mut t_s, mut t_0) = (f64::MAX, f64::MAX, f64::MAX);
             let mut s = 0u64;
             for _ in 0..rounds {
                 t_b = t_b.min(min_ns(1, (400 / k).max(4), || {
@@ -315,20 +395,68 @@ fn batch_table(quick: bool) {
                     b.step(black_box(&u), &[], &mut y, &mut out);
                     black_box(&y);
                 }));
-                t_s = t_s.min(min_ns(1, 400, || {
-                    s += 1;
-                    let uu = [0.01 * ((s >> 9) & 1) as f64, 0.0, -0.005];
-                    black_box(single.step(black_box(&uu), &mut ys));
-                }));
+                for (pl, t) in [(&mut single, &mut t_s), (&mut single_base, &mut t_0)] {
+                    *t = t.min(min_ns(1, 400, || {
+                        s += 1;
+                        let uu = [0.01 * ((s >> 9) & 1) as f64, 0.0, -0.005];
+                        black_box(pl.step(black_box(&uu), &mut ys));
+                    }));
+                }
             }
             let per = t_b / k as f64;
-            println!("| {} | {k} | {t_b:.0} | {per:.0} | {t_s:.0} | {:.2} |", kind.name(), per / t_s);
+            // FMA instructions one batched step issues: every row of both products times every
+            // column, once per vector of runs (a partial vector is a whole instruction).
+            let lanes = match kind {
+                KernelKind::Avx512 => 8,
+                KernelKind::Avx2Fma => 4,
+                KernelKind::Baseline => 1,
+            };
+            let (roof, vs_roof) = match peak {
+                Some(pk) => {
+                    let fmas = (b.macs_per_run() * k.div_ceil(lanes)) as f64;
+                    let r = fmas / pk / k as f64;
+                    (format!("{r:.0}"), format!("{:.2}", per / r))
+                }
+                None => ("-".into(), "-".into()),
+            };
+            let target = 0.3 * t_s;
+            let reachable = match peak {
+                Some(pk) => {
+                    let r = (b.macs_per_run() * k.div_ceil(lanes)) as f64 / pk / k as f64;
+                    if target >= r {
+                        format!("yes (roof {:.2} × single)", r / t_s)
+                    } else {
+                        format!("no: below the roof ({:.2} × single)", r / t_s)
+                    }
+                }
+                None => "-".into(),
+            };
+            println!(
+                "| {} | {k} | {t_b:.0} | {per:.0} | {t_s:.0} | {:.2} | {t_0:.0} | {:.2} | {roof} | {vs_roof} | {target:.0} | {reachable} |",
+                kind.name(),
+                per / t_s,
+                per / t_0
+            );
         }
     }
-    println!("\nbatch step = [Φ Γ]·[X; U] (n × K, one blocked product) + clamps + guard per run + [C D] rows.");
+    let nz = base.n_states() + base.n_inputs() + base.gusts().len();
+    let rows = BatchPlant::new(&base, 1).macs_per_run() / nz;
+    println!("\nbatch step = [Φ Γ]·[X; U] (n × K, one blocked product) + clamps + guard per run + dense rows of [C D]·[X⁺; U].");
+    for (&kind, peak) in kinds.iter().zip(&peaks) {
+        if let Some(pk) = peak {
+            let (w, lanes) = if kind == KernelKind::Avx512 { ("_mm512_fmadd_pd", 8) } else { ("_mm256_fmadd_pd", 4) };
+            println!(
+                "\nroof ({}): the FMA peak, {pk:.2} FMA instructions per ns ({:.1} double FMAs per ns), measured in this run by {FMA_CHAINS} independent {w} chains (no loads; min over {} bursts of 20000 rounds). Per-run floor = the FMA instructions the batched step issues, {rows} rows of both products ({} of [Φ Γ], {} dense of [C D]) × {nz} columns × ⌈K / {lanes}⌉ run vectors, / K / peak. 0.3 × single is reachable only if it is at or above that floor.",
+                kind.name(),
+                pk * lanes as f64,
+                rounds * 2,
+                base.n_states(),
+                rows - base.n_states(),
+            );
+        }
+    }
 }
 
-/// User + system CPU time of the calling thread, ns.
 fn thread_cpu_ns() -> u64 {
     // SAFETY: getrusage fills the struct; RUSAGE_THREAD is Linux's per-thread usage.
     let mut u: libc::rusage = unsafe { std::mem::zeroed() };

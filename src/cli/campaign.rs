@@ -20,7 +20,10 @@ use crate::campaign::spec::{self as cspec, Controller};
 use crate::campaign::store::{Manifest, Store};
 use crate::campaign::summary::Columns;
 use crate::campaign::{exec, table, CampaignError};
+use crate::plant::batch::BatchPlant;
+use crate::plant::StepOutcome;
 use crate::runtime::record::{write_rows, RecordLayout};
+use crate::runtime::simulate::{RunSteps, SimError, SimOutput};
 
 /// Test aid: stop after this many runs (as if the campaign were killed), to test resuming.
 pub const MAX_RUNS_ENV: &str = "AEROPLANT_CAMPAIGN_MAX_RUNS";
@@ -45,6 +48,9 @@ pub struct CampaignArgs {
     /// Print the runs (id, kind, controller, the equivalent `aeroplant simulate` arguments) and exit.
     #[arg(long)]
     pub list: bool,
+    /// Runs each job steps in lockstep through one batched plant (1: one run at a time).
+    #[arg(long, value_name = "K", default_value_t = crate::defaults::CAMPAIGN_BATCH_RUNS)]
+    pub batch: usize,
 }
 
 #[derive(Args, Debug)]
@@ -85,6 +91,9 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String> {
     if args.list {
         return Ok(list(&spec, &runs));
     }
+    if args.batch == 0 {
+        bail!("--batch: must be >= 1");
+    }
     let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
     let jobs = match args.jobs {
         Some(0) => bail!("--jobs: must be >= 1"),
@@ -121,44 +130,57 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String> {
     let todo: Vec<&Run> = mine.iter().copied().filter(|r| !store.is_done(&r.id)).collect();
     let layout = RecordLayout::from_plant(&plant, &cfg.plant_id);
     let progress = Mutex::new(Progress::new(Style::for_stderr(), todo.len()));
-    let one = |i: usize| -> Result<(), CampaignError> {
-        let run = todo[i];
-        let fail = |e: anyhow::Error| CampaignError::Run { id: run.id.clone(), message: format!("{e:#}") };
-        let mut p = plant.clone();
+    let fail = |run: &Run, e: anyhow::Error| CampaignError::Run { id: run.id.clone(), message: format!("{e:#}") };
+    // A run's plan on its own clone of the plant, as `simulate` sets it up.
+    let plan = |run: &Run| -> Result<(crate::plant::DiscretePlant, simulate::RunPlan<'static>, u64), CampaignError> {
+        let p = plant.clone();
         let opts = SimOptions { gusts: run.gust.as_slice(), turbulence: run.turbulence.as_deref(), ..base };
         let n_steps = (run.duration_s * cfg.rate_hz).round() as u64;
         let doublets: Vec<String> = run.doublet.iter().cloned().collect();
-        let mut bound = law.clone();
-        let dt_s = p.dt_s();
-        let mut closed = |_k: u64, y: &[f64], out: &mut [f64]| {
-            if let Some(l) = bound.as_mut() {
-                l.step(y, &aeroplant_law::References::default(), dt_s, out);
+        let feedback: Option<simulate::Feedback<'static>> = match (run.controller, &law) {
+            (Controller::Example, Some(l)) => {
+                let (mut bound, dt_s) = (l.clone(), p.dt_s());
+                Some(Box::new(move |_k: u64, y: &[f64], out: &mut [f64]| {
+                    bound.step(y, &aeroplant_law::References::default(), dt_s, out);
+                }))
             }
+            _ => None,
         };
-        let feedback: Option<simulate::Feedback<'_>> = match run.controller {
-            Controller::None => None,
-            Controller::Example => Some(&mut closed),
-        };
-        let s = simulate::simulate_built(
-            &spec.model,
-            &art,
-            &cfg,
-            &mut p,
-            &opts,
-            run.input.as_deref(),
-            &doublets,
-            n_steps,
-            feedback,
-        )
-        .map_err(fail)?;
+        let plan = simulate::plan_run(&spec.model, &art, &cfg, &p, &opts, run.input.as_deref(), &doublets, feedback)
+            .map_err(|e| fail(run, e))?;
+        Ok((p, plan, n_steps))
+    };
+    // A finished run: its recording and its row.
+    let write = |run: &Run, sim: &crate::runtime::simulate::SimOutput| -> Result<(), CampaignError> {
         if args.record {
             let path = store.recording_path(&run.id)?;
-            write_rows(Some(&path), None, &layout, &s.sim.rows).map_err(|e| fail(e.into()))?;
+            write_rows(Some(&path), None, &layout, &sim.rows).map_err(|e| fail(run, e.into()))?;
         }
-        let line = table::row(run, &s.sim, &columns.cells(&s.sim.rows));
+        let line = table::row(run, sim, &columns.cells(&sim.rows));
         store.write_row(&run.id, &header, &line)
     };
-    let computed = exec::run_parallel(todo.len(), jobs, max_runs()?, &progress, one)?;
+    let one = |i: usize| -> Result<(), CampaignError> {
+        let run = todo[i];
+        let (mut p, plan, n_steps) = plan(run)?;
+        let s = simulate::simulate_planned(&mut p, plan, n_steps).map_err(|e| fail(run, e))?;
+        write(run, &s.sim)
+    };
+    // A schedule moves the model during a run: such runs cannot share one batched plant.
+    let lockstep = args.batch > 1 && cfg.schedule.is_none();
+    let computed = if lockstep {
+        exec::run_workers(todo.len(), jobs, max_runs()?, &progress, |q| {
+            lockstep_worker(
+                q,
+                &plant,
+                args.batch,
+                |i| plan(todo[i]),
+                |i, sim| write(todo[i], sim),
+                |i, e| fail(todo[i], e.into()),
+            )
+        })?
+    } else {
+        exec::run_parallel(todo.len(), jobs, max_runs()?, &progress, one)?
+    };
     progress.lock().unwrap_or_else(|p| p.into_inner()).finish();
     let already = mine.len() - todo.len();
     if computed < todo.len() {
@@ -175,6 +197,93 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String> {
         out.display(),
         mine.len()
     ))
+}
+
+/// One worker of a lockstep campaign: up to K runs (K = `batch`, at most the worker's share of
+/// the queue, so every core gets runs) in the slots of one [`BatchPlant`], stepped together.
+/// Each slot's run is planned on its own clone of the plant (its gust angles at t = 0 set) and
+/// loaded into the slot; every step each run's [`RunSteps`] gives its held command and gust
+/// rates, the batch steps them all, and each run records its outputs. A run that ends (its
+/// last step, a divergence, an invalid command) leaves its slot, which the next run of the
+/// queue takes, so runs of different length and kind share a block; when the queue is empty
+/// the slots run dry and the products stop at the last slot in use. Every run is bit for bit
+/// what it is alone ([`BatchPlant`]'s runs are the single plant's, the rest is the same
+/// [`RunSteps`]).
+fn lockstep_worker<'f>(
+    q: &exec::Queue<'_>,
+    plant: &crate::plant::DiscretePlant,
+    batch: usize,
+    plan: impl Fn(usize) -> Result<(crate::plant::DiscretePlant, simulate::RunPlan<'f>, u64), CampaignError>,
+    write: impl Fn(usize, &SimOutput) -> Result<(), CampaignError>,
+    fail: impl Fn(usize, SimError) -> CampaignError,
+) {
+    type Steps<'f> = RunSteps<simulate::RunCommands<'f>, crate::plant::GustInput>;
+    let k = batch.min(q.len().div_ceil(q.jobs())).max(1);
+    let mut b = BatchPlant::new(plant, k);
+    let (nc, ng, ny) = (plant.n_inputs(), plant.gusts().len(), plant.n_outputs());
+    let (mut u, mut g, mut y) = (vec![0.0; nc * k], vec![0.0; ng * k], vec![0.0; ny * k]);
+    let mut outcomes = vec![StepOutcome::Ok; k];
+    let mut slots: Vec<Option<(usize, Steps<'f>)>> = (0..k).map(|_| None).collect();
+    let (trim, dt_s) = (plant.trim_command().to_vec(), plant.dt_s());
+    let mut open = true;
+    loop {
+        for (c, slot) in slots.iter_mut().enumerate() {
+            while slot.is_none() && open {
+                let Some(i) = q.take() else {
+                    open = false;
+                    break;
+                };
+                match plan(i) {
+                    Ok((mut p, plan, n_steps)) => {
+                        let steps = RunSteps::start(&mut p, plan.commands, n_steps, plan.gust);
+                        if steps.is_done() {
+                            q.finish(i, write(i, &steps.finish()));
+                            continue;
+                        }
+                        b.load(c, &p);
+                        *slot = Some((i, steps));
+                    }
+                    Err(e) => q.finish(i, Err(e)),
+                }
+            }
+            if slot.is_none() {
+                b.park(c);
+            }
+        }
+        if slots.iter().all(Option::is_none) {
+            return;
+        }
+        for (c, slot) in slots.iter_mut().enumerate() {
+            let Some((i, steps)) = slot else { continue };
+            match steps.next(&trim, dt_s) {
+                Ok((cmd, rates)) => {
+                    u[c * nc..(c + 1) * nc].copy_from_slice(cmd);
+                    let gc = &mut g[c * ng..(c + 1) * ng];
+                    // no gust input: zero rates, as the single plant steps without one
+                    if rates.is_empty() {
+                        gc.fill(0.0);
+                    } else {
+                        gc.copy_from_slice(rates);
+                    }
+                }
+                Err(e) => {
+                    q.finish(*i, Err(fail(*i, e)));
+                    *slot = None;
+                    b.park(c);
+                }
+            }
+        }
+        b.step(&u, &g, &mut y, &mut outcomes);
+        for (c, slot) in slots.iter_mut().enumerate() {
+            let Some((_, steps)) = slot else { continue };
+            steps.record(outcomes[c], &y[c * ny..(c + 1) * ny]);
+            if steps.is_done() {
+                let (i, steps) = slot.take().expect("the slot holds a run");
+                q.finish(i, write(i, &steps.finish()));
+                b.park(c);
+            }
+        }
+    }
 }
 
 /// The example controller bound to the plant's outputs and surfaces.

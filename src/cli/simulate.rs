@@ -11,7 +11,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use crate::artifact::ModelArtifact;
 use crate::plot::{panels_png, Series};
 use crate::runtime::record::{write_rows, RecordLayout};
-use crate::runtime::simulate::{Doublet, DoubletInputs, InputTable, Inputs};
+use crate::runtime::simulate::{CommandSource, Doublet, DoubletInputs, InputTable, Inputs, SimError};
 
 /// Parse `SURFACE,AMPLITUDE,START,WIDTH` (rad, s, s).
 pub fn parse_doublet(s: &str) -> Result<Doublet> {
@@ -102,8 +102,9 @@ pub fn build_plant(
 }
 
 /// A controller in the loop of [`simulate_built`]: `f(k, y, out)` writes the absolute command
-/// for step k from the outputs at step k (see [`Inputs::Feedback`]).
-pub type Feedback<'a> = crate::runtime::simulate::FeedbackFn<'a>;
+/// for step k from the outputs at step k (see [`Inputs::Feedback`]). Owned by the run (a batch
+/// of runs holds one per run).
+pub type Feedback<'a> = Box<dyn FnMut(u64, &[f64], &mut [f64]) + 'a>;
 
 /// What one run of [`simulate_built`] gives: the rows, and where a schedule left the flight
 /// condition.
@@ -113,27 +114,54 @@ pub struct Simulated {
     pub flight: Option<(u64, crate::runtime::envelope::FlightStatusRt)>,
 }
 
-/// One offline run of `n_steps` on a plant built by [`build_plant`] (and not stepped since, e.g.
-/// a clone of it), with `opts`' gusts and turbulence, the commands of `input` or `doublets`, and
+/// The commands of one run, owned: an input table, doublets about the trim now, a controller
+/// in the loop (with the table's or doublets' increments over trim added), or the trim held.
+pub enum RunCommands<'f> {
+    Table(InputTable),
+    Doublets(DoubletInputs),
+    Feedback(Feedback<'f>),
+    Hold,
+}
+
+impl CommandSource for RunCommands<'_> {
+    fn command(&mut self, k: u64, y: &[f64], trim: &[f64], dt_s: f64, u: &mut [f64]) -> Result<(), SimError> {
+        match self {
+            RunCommands::Table(t) => Inputs::Table(t).command(k, y, trim, dt_s, u),
+            // `u` starts as the plant's trim now (it moves with a schedule): doublets about it.
+            RunCommands::Doublets(d) => Inputs::Fn(&|k, out: &mut [f64]| d.add(k, out)).command(k, y, trim, dt_s, u),
+            RunCommands::Feedback(f) => Inputs::Feedback(&mut **f).command(k, y, trim, dt_s, u),
+            RunCommands::Hold => Inputs::Rows(&[]).command(k, y, trim, dt_s, u),
+        }
+    }
+}
+
+/// One run of `simulate`, set up from its arguments before any step: its commands, its gusts
+/// and turbulence, and its flight schedule. A single run steps it with
+/// [`simulate_planned`]; a campaign's lockstep blocks step many through one batched plant.
+pub struct RunPlan<'f> {
+    pub commands: RunCommands<'f>,
+    pub gust: Option<crate::plant::GustInput>,
+    pub envelope: Option<crate::runtime::envelope::EnvelopeRt>,
+}
+
+/// Sets up one offline run on a plant built by [`build_plant`] (and not stepped since, e.g. a
+/// clone of it): `opts`' gusts and turbulence, the commands of `input` or `doublets`, and
 /// optionally a controller in the loop (whose command then has the input's or doublets'
-/// increments over trim added). `aeroplant simulate` is this plus the recording;
-/// `aeroplant campaign` runs it once per run on clones of one plant, so a campaign run is
-/// bit-identical to the `simulate` invocation it stands for.
+/// increments over trim added). The errors are the ones `aeroplant simulate` reports.
 #[allow(clippy::too_many_arguments)]
-pub fn simulate_built(
+pub fn plan_run<'f>(
     model: &Path,
     art: &ModelArtifact,
     cfg: &crate::config::PlantSpec,
-    plant: &mut crate::plant::DiscretePlant,
+    plant: &crate::plant::DiscretePlant,
     opts: &SimOptions<'_>,
     input: Option<&Path>,
     doublets: &[String],
-    n_steps: u64,
-    feedback: Option<Feedback<'_>>,
-) -> Result<Simulated> {
-    let mut gust = gust_input(cfg, plant, opts)?;
+    feedback: Option<Feedback<'f>>,
+) -> Result<RunPlan<'f>> {
+    let gust = gust_input(cfg, plant, opts)?;
     // A schedule (flag or config) flies the model's family; lockstep-like, on this thread.
-    let mut envelope = match &cfg.schedule {
+    let envelope = match &cfg.schedule {
         None => None,
         Some(s) => {
             if art.family.is_none() {
@@ -164,38 +192,67 @@ pub fn simulate_built(
         }
     };
     let (trim, dt_s) = (plant.trim_command().to_vec(), plant.dt_s());
-    let mut closed;
-    let doublet_fn;
-    let inputs = match (feedback, &table, &dins) {
-        (Some(law), table, dins) => {
+    let commands = match (feedback, table, dins) {
+        (Some(mut law), table, dins) => {
             let mut scratch = vec![0.0; trim.len()];
-            closed = move |k: u64, y: &[f64], out: &mut [f64]| {
+            RunCommands::Feedback(Box::new(move |k: u64, y: &[f64], out: &mut [f64]| {
                 law(k, y, out);
-                if let Some(t) = table {
+                if let Some(t) = &table {
                     t.command(k, dt_s, &mut scratch);
                     for ((o, s), t0) in out.iter_mut().zip(&scratch).zip(&trim) {
                         *o += s - t0;
                     }
                 }
-                if let Some(d) = dins {
+                if let Some(d) = &dins {
                     d.add(k, out);
                 }
-            };
-            Inputs::Feedback(&mut closed)
+            }))
         }
-        (None, Some(t), _) => Inputs::Table(t),
-        (None, None, Some(d)) => {
-            // `out` starts as the plant's trim now (it moves with a schedule): doublets about it.
-            doublet_fn = move |k: u64, out: &mut [f64]| d.add(k, out);
-            Inputs::Fn(&doublet_fn)
-        }
-        (None, None, None) if gust.is_some() || envelope.is_some() => Inputs::Rows(&[]),
+        (None, Some(t), _) => RunCommands::Table(t),
+        (None, None, Some(d)) => RunCommands::Doublets(d),
+        (None, None, None) if gust.is_some() || envelope.is_some() => RunCommands::Hold,
         (None, None, None) => bail!("one of --input CSV or --doublet SURFACE,AMPLITUDE,START,WIDTH is required"),
     };
-    let updates0 = envelope.as_ref().map(|e| e.status().model_updates);
-    let sim = crate::runtime::simulate::simulate_flying(plant, inputs, n_steps, gust.as_mut(), envelope.as_mut())?;
-    let flight = envelope.map(|e| (e.status().model_updates - updates0.unwrap_or(0), e.status()));
+    Ok(RunPlan { commands, gust, envelope })
+}
+
+/// Steps a [`RunPlan`] `n_steps` on the plant it was planned on, alone.
+pub fn simulate_planned(
+    plant: &mut crate::plant::DiscretePlant,
+    mut plan: RunPlan<'_>,
+    n_steps: u64,
+) -> Result<Simulated> {
+    let updates0 = plan.envelope.as_ref().map(|e| e.status().model_updates);
+    let sim = crate::runtime::simulate::simulate_flying(
+        plant,
+        &mut plan.commands,
+        n_steps,
+        plan.gust.as_mut(),
+        plan.envelope.as_mut(),
+    )?;
+    let flight = plan.envelope.map(|e| (e.status().model_updates - updates0.unwrap_or(0), e.status()));
     Ok(Simulated { sim, flight })
+}
+
+/// One offline run of `n_steps` on a plant built by [`build_plant`] (and not stepped since):
+/// [`plan_run`] then [`simulate_planned`]. `aeroplant simulate` is this plus the recording;
+/// `aeroplant campaign` runs the same plans (alone, or in lockstep blocks through one batched
+/// plant whose every run is bit for bit the single plant's), so a campaign run is bit-identical
+/// to the `simulate` invocation it stands for.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_built(
+    model: &Path,
+    art: &ModelArtifact,
+    cfg: &crate::config::PlantSpec,
+    plant: &mut crate::plant::DiscretePlant,
+    opts: &SimOptions<'_>,
+    input: Option<&Path>,
+    doublets: &[String],
+    n_steps: u64,
+    feedback: Option<Feedback<'_>>,
+) -> Result<Simulated> {
+    let plan = plan_run(model, art, cfg, plant, opts, input, doublets, feedback)?;
+    simulate_planned(plant, plan, n_steps)
 }
 
 /// Offline simulation to a CSV (`.csv`) or MCAP (`.mcap`) recording.

@@ -476,8 +476,15 @@ pub(crate) fn state_diverged(x: &[f64], max_norm_sq: f64) -> bool {
     for (p, &v) in part.iter_mut().zip(chunks.remainder()) {
         *p += v * v;
     }
+    diverged_by_parts(&part, max_norm_sq, || x.iter().all(|v| v.is_finite()))
+}
+
+/// The decision of [`state_diverged`] from its eight partial sums (partial p: x_i² for the
+/// i ≡ p mod 8, added in order of i); `all_finite` is asked only when ‖x‖² is not finite.
+#[inline]
+pub(crate) fn diverged_by_parts(part: &[f64; 8], max_norm_sq: f64, all_finite: impl FnOnce() -> bool) -> bool {
     let norm_sq = ((part[0] + part[1]) + (part[2] + part[3])) + ((part[4] + part[5]) + (part[6] + part[7]));
-    let finite = norm_sq.is_finite() || x.iter().all(|v| v.is_finite());
+    let finite = norm_sq.is_finite() || all_finite();
     !finite || norm_sq.is_nan() || norm_sq > max_norm_sq
 }
 
@@ -566,30 +573,25 @@ impl OutputMap {
     #[inline]
     fn eval(&mut self, kernel: &GemvKernel, z: &[f64], y: &mut [f64]) {
         kernel.gemv(&mut self.yd, &self.hd, z);
-        Self::finish(&self.dense_rows, &self.sel, &self.offsets, &self.totals, &self.yd, z, y);
+        let yd = &self.yd;
+        self.finish(|k| yd[k], |c| z[c], y);
     }
 
-    /// The outputs from the dense rows' product `yd` and [x; u] `z` (copies, trim, totals).
+    /// The outputs from the dense rows' product (`yd(k)`: dense row k) and [x; u] (`z(c)`:
+    /// entry c): copies, trim, totals. The accessors let a batch read one run out of its
+    /// runs-inner blocks.
     #[inline]
-    pub(crate) fn finish(
-        dense_rows: &[usize],
-        sel: &[(usize, usize)],
-        offsets: &[(usize, f64)],
-        totals: &Option<TotalRows>,
-        yd: &[f64],
-        z: &[f64],
-        y: &mut [f64],
-    ) {
-        for (&r, &v) in dense_rows.iter().zip(yd) {
-            y[r] = v;
+    pub(crate) fn finish(&self, yd: impl Fn(usize) -> f64, z: impl Fn(usize) -> f64, y: &mut [f64]) {
+        for (k, &r) in self.dense_rows.iter().enumerate() {
+            y[r] = yd(k);
         }
-        for &(r, c) in sel {
-            y[r] = z[c];
+        for &(r, c) in &self.sel {
+            y[r] = z(c);
         }
-        for &(r, t) in offsets {
+        for &(r, t) in &self.offsets {
             y[r] += t;
         }
-        if let Some(t) = totals {
+        if let Some(t) = &self.totals {
             let [iu, iw, it] = t.sources;
             let [v, a0, t0] = t.trim;
             y[t.first_row] = v + y[iu];

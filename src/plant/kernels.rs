@@ -139,35 +139,131 @@ impl GemvKernel {
     }
 }
 
+/// A matrix A (nr × nz) laid out for [`GemvKernel::gemm`]: for the SIMD kernels, row panels
+/// of [`GemvKernel::panel_rows`] rows, each panel column after column (the panel's rows of
+/// column j contiguous), so a panel is one front-to-back stream; for the baseline, A as given
+/// (column-major). Built once (it allocates), read by every product.
+#[derive(Debug, Clone)]
+pub struct PackedMatrix {
+    kind: KernelKind,
+    nr: usize,
+    nz: usize,
+    data: Vec<f64>,
+}
+
+impl PackedMatrix {
+    pub fn rows(&self) -> usize {
+        self.nr
+    }
+    pub fn cols(&self) -> usize {
+        self.nz
+    }
+}
+
 impl GemvKernel {
-    /// OUT = A Z for `k` columns: `out` is nr × k, `z` is nz × k, `a` is nr × nz, all
-    /// column-major (nr = out.len() / k, nz = z.len() / k). Column c of OUT is bit for bit
-    /// [`gemv`](Self::gemv) of column c of Z (the same fused chain per row, in the same order),
-    /// so a batched plant and the single plant with this kernel agree exactly. The AVX-512
-    /// kernel reads each block of A once per four columns of Z (48 rows × 4 columns of
-    /// accumulators); the others run one mat-vec per column. Allocation-free.
-    pub fn gemm(&self, out: &mut [f64], a: &[f64], z: &[f64], k: usize) {
-        if k == 0 {
-            return;
+    /// Rows per panel of a [`PackedMatrix`] for this kernel: the rows of one register tile of
+    /// [`gemm`](Self::gemm) (AVX-512: 6 rows × 4 registers of 8 runs = 24 accumulators; AVX2:
+    /// 4 rows × 3 registers of 4 runs = 12), and the whole matrix for the baseline.
+    pub fn panel_rows(&self, nr: usize) -> usize {
+        match self.kind {
+            KernelKind::Avx512 => 6,
+            KernelKind::Avx2Fma => 4,
+            KernelKind::Baseline => nr.max(1),
         }
-        let (nr, nz) = (out.len() / k, z.len() / k);
-        assert!(out.len() == nr * k && z.len() == nz * k && a.len() == nr * nz, "gemm: shapes");
-        if nr == 0 {
+    }
+
+    /// Runs per register tile of [`gemm`](Self::gemm) (the baseline: every run at once).
+    pub fn tile_runs(&self) -> usize {
+        match self.kind {
+            KernelKind::Avx512 => 32,
+            KernelKind::Avx2Fma => 12,
+            KernelKind::Baseline => usize::MAX,
+        }
+    }
+
+    /// `a` (column-major, `nr` × `nz`) packed for [`gemm`](Self::gemm). Allocates.
+    pub fn pack(&self, a: &[f64], nr: usize, nz: usize) -> PackedMatrix {
+        assert_eq!(a.len(), nr * nz, "pack: shape");
+        let data = match self.kind {
+            KernelKind::Baseline => a.to_vec(),
+            _ => {
+                let pr = self.panel_rows(nr);
+                let mut d = Vec::with_capacity(a.len());
+                let mut i0 = 0;
+                while i0 < nr {
+                    let rows = pr.min(nr - i0);
+                    for j in 0..nz {
+                        d.extend_from_slice(&a[j * nr + i0..j * nr + i0 + rows]);
+                    }
+                    i0 += rows;
+                }
+                d
+            }
+        };
+        PackedMatrix { kind: self.kind, nr, nz, data }
+    }
+
+    /// OUT = A Z for `k` runs, in the runs-inner layout: `z` is nz × k with element (j, c) at
+    /// j·k + c, `out` is nr × k with (i, c) at i·k + c (the k runs of one row side by side).
+    /// Element (i, c) is bit for bit [`gemv`](Self::gemv) of run c's column with this kernel:
+    /// for the SIMD kernels one fused multiply-add chain over j = 0..nz − 1 in order from 0
+    /// (the SIMD lanes are runs, so each lane is the single mat-vec's chain of row i); for the
+    /// baseline its ((a0 z0 + a1 z1) + (a2 z2 + a3 z3)) per four columns, then the remainder.
+    ///
+    /// Blocking (AVX-512): register tiles of 6 rows × 32 runs (24 accumulators, 4 run vectors,
+    /// each element of A broadcast from memory into the FMA), a panel of A (6 × nz, 6.9 KB at
+    /// n = 140) a sequential stream read once per 32 runs, the tile's 32 runs of Z (36.6 KB at
+    /// nz = 143) staying in L1 across the panels; the last run vector is masked when k is not
+    /// a multiple of 8. AVX2: 4 rows × 12 runs (12 accumulators), masked tail. Allocation-free.
+    pub fn gemm(&self, out: &mut [f64], a: &PackedMatrix, z: &[f64], k: usize) {
+        self.gemm_prefix(out, a, z, k, k)
+    }
+
+    /// [`gemm`](Self::gemm) over the first `k` of `ld` runs: `z` is nz × ld and `out` nr × ld
+    /// (runs inner, row stride `ld`); runs k.. of `out` are not written. Allocation-free.
+    pub fn gemm_prefix(&self, out: &mut [f64], a: &PackedMatrix, z: &[f64], ld: usize, k: usize) {
+        let (nr, nz) = (a.nr, a.nz);
+        assert!(a.kind == self.kind, "gemm: matrix packed for another kernel");
+        assert!(k <= ld && out.len() == nr * ld && z.len() == nz * ld, "gemm: shapes");
+        if k == 0 || nr == 0 {
             return;
         }
         match self.kind {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: a GemvKernel of kind Avx512 is only built after is_x86_feature_detected!
-            // ("avx512f"); the shapes were checked above.
-            KernelKind::Avx512 => unsafe { x86::gemm_avx512(out, a, z, nr, nz, k) },
-            _ => {
-                if nz == 0 {
-                    out.fill(0.0);
-                    return;
-                }
-                for (o, zc) in out.chunks_exact_mut(nr).zip(z.chunks_exact(nz)) {
-                    self.gemv(o, a, zc);
-                }
+            // ("avx512f"); the shapes were checked above and `a` is packed for this kernel.
+            KernelKind::Avx512 => unsafe { x86::gemm_avx512(out, &a.data, z, nr, nz, ld, k) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above, after is_x86_feature_detected!("avx2") and ("fma").
+            KernelKind::Avx2Fma => unsafe { x86::gemm_avx2(out, &a.data, z, nr, nz, ld, k) },
+            _ => gemm_baseline(out, &a.data, z, nr, nz, ld, k),
+        }
+    }
+}
+
+/// The baseline's mat-vec order ([`gemv_baseline`]) for k runs side by side: row i of every
+/// run is summed as the single kernel sums it (four columns a pass, ((a0 z0 + a1 z1) +
+/// (a2 z2 + a3 z3)) added to the row, then the remaining columns one by one); the loop over the
+/// runs is the one the compiler vectorises.
+fn gemm_baseline(out: &mut [f64], a: &[f64], z: &[f64], nr: usize, nz: usize, ld: usize, k: usize) {
+    let full = nz / 4 * 4;
+    let row = |j: usize| &z[j * ld..j * ld + k];
+    for (i, o) in out.chunks_exact_mut(ld).enumerate() {
+        let o = &mut o[..k];
+        o.fill(0.0);
+        let mut j = 0;
+        while j < full {
+            let (a0, a1, a2, a3) = (a[j * nr + i], a[(j + 1) * nr + i], a[(j + 2) * nr + i], a[(j + 3) * nr + i]);
+            let (z0, z1, z2, z3) = (row(j), row(j + 1), row(j + 2), row(j + 3));
+            for ((((o, &z0), &z1), &z2), &z3) in o.iter_mut().zip(z0).zip(z1).zip(z2).zip(z3) {
+                *o += (a0 * z0 + a1 * z1) + (a2 * z2 + a3 * z3);
+            }
+            j += 4;
+        }
+        for j in full..nz {
+            let aij = a[j * nr + i];
+            for (o, &zj) in o.iter_mut().zip(row(j)) {
+                *o += aij * zj;
             }
         }
     }
@@ -339,72 +435,78 @@ mod x86 {
         unsafe { _mm512_mask_storeu_pd(o.add(8 * (R - 1)), mask, acc[R - 1]) };
     }
 
-    /// R registers of 8 rows (the last masked to `last` rows) times C columns of Z: each element a
-    /// fused chain over the columns of A in order, as [`block_avx512`] computes it.
+    /// A tile of R rows (a packed panel of R rows at `ap`) × C vectors of 8 runs from run c0
+    /// (the last vector masked to `last` runs, 1..=8): each lane one fused chain over the
+    /// columns of A in order from 0, as [`block_avx512`] computes each row.
     #[target_feature(enable = "avx512f")]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn gemm_block_avx512<const R: usize, const C: usize>(
+    unsafe fn tile_avx512<const R: usize, const C: usize>(
         out: &mut [f64],
-        a: &[f64],
+        ap: &[f64],
         z: &[f64],
-        nr: usize,
         nz: usize,
+        ld: usize,
         i0: usize,
+        c0: usize,
         last: usize,
-        k0: usize,
     ) {
-        debug_assert!((1..=8).contains(&last) && i0 + 8 * (R - 1) + last <= nr);
+        debug_assert!((1..=8).contains(&last) && c0 + 8 * (C - 1) + last <= ld && ap.len() >= R * nz);
+        debug_assert!(z.len() == nz * ld && out.len() >= (i0 + R) * ld);
         let mask: __mmask8 = (((1u16 << last) - 1) & 0xff) as u8;
-        let mut acc = [[_mm512_setzero_pd(); R]; C];
-        let p = a.as_ptr();
-        let zc: [&[f64]; C] = std::array::from_fn(|c| &z[(k0 + c) * nz..(k0 + c + 1) * nz]);
+        let mut acc = [[_mm512_setzero_pd(); C]; R];
+        let (pa, pz) = (ap.as_ptr(), z.as_ptr());
         for j in 0..nz {
-            // SAFETY: i0 + 8(R−1) + last ≤ nr (caller), j < nz, a.len() = nr·nz: the full loads
-            // and the masked last load (only `last` lanes read) are inside `a`.
-            let col = unsafe { p.add(j * nr + i0) };
-            let mut v = [_mm512_setzero_pd(); R];
-            for (r, vr) in v.iter_mut().enumerate().take(R - 1) {
+            // SAFETY: j < nz and c0 + 8(C−1) + last ≤ ld: the C − 1 full loads of 8 runs at
+            // j·ld + c0 + 8c and the masked last one (only `last` lanes read) are inside `z`
+            // (nz·ld); the panel holds R·nz values (debug-asserted, the caller's packing).
+            let zr = unsafe { pz.add(j * ld + c0) };
+            let mut zv = [_mm512_setzero_pd(); C];
+            for (c, v) in zv.iter_mut().enumerate().take(C - 1) {
                 // SAFETY: see above.
-                *vr = unsafe { _mm512_loadu_pd(col.add(8 * r)) };
+                *v = unsafe { _mm512_loadu_pd(zr.add(8 * c)) };
             }
-            // SAFETY: see above.
-            v[R - 1] = unsafe { _mm512_maskz_loadu_pd(mask, col.add(8 * (R - 1))) };
-            for (acc_c, zcc) in acc.iter_mut().zip(&zc) {
-                let zb = _mm512_set1_pd(zcc[j]);
-                for (acc_r, vr) in acc_c.iter_mut().zip(&v) {
-                    *acc_r = _mm512_fmadd_pd(*vr, zb, *acc_r);
+            // SAFETY: see above (masked-off lanes are not accessed).
+            zv[C - 1] = unsafe { _mm512_maskz_loadu_pd(mask, zr.add(8 * (C - 1))) };
+            for (r, acc_r) in acc.iter_mut().enumerate() {
+                // SAFETY: j·R + r < R·nz ≤ ap.len().
+                let b = _mm512_set1_pd(unsafe { *pa.add(j * R + r) });
+                for (acc_rc, v) in acc_r.iter_mut().zip(&zv) {
+                    *acc_rc = _mm512_fmadd_pd(b, *v, *acc_rc);
                 }
             }
         }
-        for (c, acc_c) in acc.iter().enumerate() {
-            let base = (k0 + c) * nr + i0;
-            let o = out[base..base + 8 * (R - 1) + last].as_mut_ptr();
-            for (r, acc_r) in acc_c.iter().enumerate().take(R - 1) {
-                // SAFETY: the slice above holds 8(R−1) + last elements.
-                unsafe { _mm512_storeu_pd(o.add(8 * r), *acc_r) };
+        for (r, acc_r) in acc.iter().enumerate() {
+            let base = (i0 + r) * ld + c0;
+            let o = out[base..base + 8 * (C - 1) + last].as_mut_ptr();
+            for (c, v) in acc_r.iter().enumerate().take(C - 1) {
+                // SAFETY: the slice above holds 8(C−1) + last elements.
+                unsafe { _mm512_storeu_pd(o.add(8 * c), *v) };
             }
             // SAFETY: as above; only the `last` unmasked lanes are written.
-            unsafe { _mm512_mask_storeu_pd(o.add(8 * (R - 1)), mask, acc_c[R - 1]) };
+            unsafe { _mm512_mask_storeu_pd(o.add(8 * (C - 1)), mask, acc_r[C - 1]) };
         }
     }
 
-    /// OUT (nr × k) = A (nr × nz) Z (nz × k): row blocks of 48, column groups of 4.
+    /// OUT (nr × k, runs inner) = A (packed in panels of 6 rows) Z (nz × k, runs inner): tiles
+    /// of 32 runs, and within a tile every panel of A in turn.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn gemm_avx512(out: &mut [f64], a: &[f64], z: &[f64], nr: usize, nz: usize, k: usize) {
-        let mut i = 0;
-        while i < nr {
-            let rows = (nr - i).min(48);
-            let regs = rows.div_ceil(8);
-            let last = rows - 8 * (regs - 1);
-            let mut k0 = 0;
-            while k0 < k {
-                let cols = (k - k0).min(4);
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn gemm_avx512(out: &mut [f64], a: &[f64], z: &[f64], nr: usize, nz: usize, ld: usize, k: usize) {
+        let mut c0 = 0;
+        while c0 < k {
+            let runs = (k - c0).min(32);
+            let vecs = runs.div_ceil(8);
+            let last = runs - 8 * (vecs - 1);
+            let mut i0 = 0;
+            while i0 < nr {
+                let rows = (nr - i0).min(6);
+                let ap = &a[i0 * nz..(i0 + rows) * nz];
                 macro_rules! go {
                     ($(($r:literal, $c:literal))*) => {
-                        match (regs, cols) {
-                            // SAFETY: i + rows ≤ nr, k0 + cols ≤ k, shapes checked by the caller;
-                            // avx512f enabled here.
-                            $(($r, $c) => unsafe { gemm_block_avx512::<$r, $c>(out, a, z, nr, nz, i, last, k0) },)*
+                        match (rows, vecs) {
+                            // SAFETY: i0 + rows ≤ nr, c0 + runs ≤ k ≤ ld, the panel of `rows` rows
+                            // is `ap`; shapes checked by the caller; avx512f enabled here.
+                            $(($r, $c) => unsafe { tile_avx512::<$r, $c>(out, ap, z, nz, ld, i0, c0, last) },)*
                             _ => unreachable!(),
                         }
                     };
@@ -412,9 +514,91 @@ mod x86 {
                 go!((1, 1)(1, 2)(1, 3)(1, 4)(2, 1)(2, 2)(2, 3)(2, 4)(3, 1)(3, 2)(3, 3)(3, 4)(4, 1)(4, 2)(4, 3)(4, 4)(
                     5, 1
                 )(5, 2)(5, 3)(5, 4)(6, 1)(6, 2)(6, 3)(6, 4));
-                k0 += cols;
+                i0 += rows;
             }
-            i += rows;
+            c0 += runs;
+        }
+    }
+
+    /// The AVX2 tile: R rows × C vectors of 4 runs (the last masked to `last` runs, 1..=4), each
+    /// lane one fused chain over the columns in order from 0, as [`block_avx2`] computes a row.
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn tile_avx2<const R: usize, const C: usize>(
+        out: &mut [f64],
+        ap: &[f64],
+        z: &[f64],
+        nz: usize,
+        ld: usize,
+        i0: usize,
+        c0: usize,
+        last: usize,
+    ) {
+        debug_assert!((1..=4).contains(&last) && c0 + 4 * (C - 1) + last <= ld && ap.len() >= R * nz);
+        debug_assert!(z.len() == nz * ld && out.len() >= (i0 + R) * ld);
+        let lanes: [i64; 4] = std::array::from_fn(|l| if l < last { -1 } else { 0 });
+        // SAFETY: reads 4 i64 from a local array.
+        let mask = unsafe { _mm256_loadu_si256(lanes.as_ptr().cast()) };
+        let mut acc = [[_mm256_setzero_pd(); C]; R];
+        let (pa, pz) = (ap.as_ptr(), z.as_ptr());
+        for j in 0..nz {
+            // SAFETY: j < nz, c0 + 4(C−1) + last ≤ ld: the full loads and the masked last one
+            // (masked-off lanes are not accessed) are inside `z`; the panel holds R·nz values.
+            let zr = unsafe { pz.add(j * ld + c0) };
+            let mut zv = [_mm256_setzero_pd(); C];
+            for (c, v) in zv.iter_mut().enumerate().take(C - 1) {
+                // SAFETY: see above.
+                *v = unsafe { _mm256_loadu_pd(zr.add(4 * c)) };
+            }
+            // SAFETY: see above.
+            zv[C - 1] = unsafe { _mm256_maskload_pd(zr.add(4 * (C - 1)), mask) };
+            for (r, acc_r) in acc.iter_mut().enumerate() {
+                // SAFETY: j·R + r < R·nz ≤ ap.len().
+                let b = _mm256_set1_pd(unsafe { *pa.add(j * R + r) });
+                for (acc_rc, v) in acc_r.iter_mut().zip(&zv) {
+                    *acc_rc = _mm256_fmadd_pd(b, *v, *acc_rc);
+                }
+            }
+        }
+        for (r, acc_r) in acc.iter().enumerate() {
+            let base = (i0 + r) * ld + c0;
+            let o = out[base..base + 4 * (C - 1) + last].as_mut_ptr();
+            for (c, v) in acc_r.iter().enumerate().take(C - 1) {
+                // SAFETY: the slice above holds 4(C−1) + last elements.
+                unsafe { _mm256_storeu_pd(o.add(4 * c), *v) };
+            }
+            // SAFETY: as above; only the `last` unmasked lanes are written.
+            unsafe { _mm256_maskstore_pd(o.add(4 * (C - 1)), mask, acc_r[C - 1]) };
+        }
+    }
+
+    /// OUT = A Z as [`gemm_avx512`], with AVX2 tiles of 4 rows × 12 runs.
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) unsafe fn gemm_avx2(out: &mut [f64], a: &[f64], z: &[f64], nr: usize, nz: usize, ld: usize, k: usize) {
+        let mut c0 = 0;
+        while c0 < k {
+            let runs = (k - c0).min(12);
+            let vecs = runs.div_ceil(4);
+            let last = runs - 4 * (vecs - 1);
+            let mut i0 = 0;
+            while i0 < nr {
+                let rows = (nr - i0).min(4);
+                let ap = &a[i0 * nz..(i0 + rows) * nz];
+                macro_rules! go {
+                    ($(($r:literal, $c:literal))*) => {
+                        match (rows, vecs) {
+                            // SAFETY: i0 + rows ≤ nr, c0 + runs ≤ k ≤ ld, the panel of `rows` rows
+                            // is `ap`; avx2 + fma enabled here.
+                            $(($r, $c) => unsafe { tile_avx2::<$r, $c>(out, ap, z, nz, ld, i0, c0, last) },)*
+                            _ => unreachable!(),
+                        }
+                    };
+                }
+                go!((1, 1)(1, 2)(1, 3)(2, 1)(2, 2)(2, 3)(3, 1)(3, 2)(3, 3)(4, 1)(4, 2)(4, 3));
+                i0 += rows;
+            }
+            c0 += runs;
         }
     }
 

@@ -6,13 +6,14 @@
 //! t_i = i·dt, and `cmd` = the command held over [t_{i−1}, t_i), i.e. the command for step
 //! i − 1.
 
+use std::borrow::BorrowMut;
 use std::path::Path;
 
 use super::command::{CommandProcessor, WatchdogSettings};
 use super::engine::dt_ns;
 use super::io::IncomingCommand;
 use super::record::RecordRow;
-use crate::plant::{step_through, DiscretePlant, GustInput, StepOutcome};
+use crate::plant::{DiscretePlant, GustInput, StepOutcome};
 
 /// Offline input errors.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -57,16 +58,16 @@ pub struct SimOutput {
 
 /// Runs `n_steps` steps from the plant's current state. Commands are validated exactly as the
 /// runtime validates them (an invalid one is an error naming the step).
-pub fn simulate(plant: &mut DiscretePlant, inputs: Inputs<'_>, n_steps: u64) -> Result<SimOutput, SimError> {
+pub fn simulate<I: CommandSource>(plant: &mut DiscretePlant, inputs: I, n_steps: u64) -> Result<SimOutput, SimError> {
     simulate_through(plant, inputs, n_steps, None)
 }
 
 /// [`simulate`] flying through `gust` (turbulence and scheduled gusts, from t = 0: the plant's
 /// gust angles start at its sample at t = 0), with the runtime's exact sequence of samples, so a
 /// lockstep run with the same settings and seed is bit-identical.
-pub fn simulate_through(
+pub fn simulate_through<I: CommandSource>(
     plant: &mut DiscretePlant,
-    inputs: Inputs<'_>,
+    inputs: I,
     n_steps: u64,
     gust: Option<&mut GustInput>,
 ) -> Result<SimOutput, SimError> {
@@ -76,39 +77,52 @@ pub fn simulate_through(
 /// [`simulate_through`] with a moving flight condition: before each step the envelope moves
 /// the condition and updates the model exactly as the runtime's lockstep and batch modes do
 /// (the same [`super::envelope::EnvelopeRt::before_step`]), so a schedule gives the same rows.
-pub fn simulate_flying(
+/// The run's own pieces (commands, gust rates, rows) are a [`RunSteps`].
+pub fn simulate_flying<I: CommandSource>(
     plant: &mut DiscretePlant,
-    mut inputs: Inputs<'_>,
+    inputs: I,
     n_steps: u64,
-    mut gust: Option<&mut GustInput>,
+    gust: Option<&mut GustInput>,
     mut envelope: Option<&mut super::envelope::EnvelopeRt>,
 ) -> Result<SimOutput, SimError> {
-    if let Some(g) = gust.as_deref() {
-        plant.set_gust_angles(g.initial_angles());
-    }
-    let nc = plant.n_inputs();
-    let dt = dt_ns(plant.dt_s());
-    let limits: Vec<_> = plant.actuators().iter().map(|a| a.limits).collect();
-    let watchdog = WatchdogSettings { timeout_ns: u64::MAX, ..Default::default() };
-    let mut proc = CommandProcessor::new(plant.trim_command(), &limits, watchdog, 0);
-    let mut u = plant.trim_command().to_vec();
+    let mut run = RunSteps::start(plant, inputs, n_steps, gust);
     let mut y = plant.outputs().to_vec();
-    let mut out = SimOutput { rows: Vec::with_capacity(n_steps as usize), diverged_at: None, saturated_steps: 0 };
-    for k in 0..n_steps {
+    while !run.is_done() {
         // A moving flight condition first: the trim the inputs are relative to is the one now.
         if let Some(e) = envelope.as_deref_mut() {
             let dt_s = plant.dt_s();
-            e.before_step(k as f64 * dt_s, dt_s, plant, gust.as_deref_mut(), &|| 0);
+            e.before_step(run.step_index() as f64 * dt_s, dt_s, plant, run.gust_mut(), &|| 0);
             for w in e.take_warnings() {
                 eprintln!("aeroplant simulate: warning: {w}");
             }
-            proc.follow_trim(plant.trim_command());
+            run.follow_trim(plant.trim_command());
         }
-        let trim = plant.trim_command();
-        match &mut inputs {
+        let (u, rates) = run.next(plant.trim_command(), plant.dt_s())?;
+        let outcome = plant.step_with_gust(u, rates, &mut y);
+        run.record(outcome, &y);
+    }
+    Ok(run.finish())
+}
+
+/// Where a run's commands come from: fills `u` with the absolute command for step k, given the
+/// outputs at step k (`y`) and the plant's trim now.
+pub trait CommandSource {
+    fn command(&mut self, k: u64, y: &[f64], trim: &[f64], dt_s: f64, u: &mut [f64]) -> Result<(), SimError>;
+}
+
+impl<T: CommandSource + ?Sized> CommandSource for &mut T {
+    fn command(&mut self, k: u64, y: &[f64], trim: &[f64], dt_s: f64, u: &mut [f64]) -> Result<(), SimError> {
+        (**self).command(k, y, trim, dt_s, u)
+    }
+}
+
+impl CommandSource for Inputs<'_> {
+    fn command(&mut self, k: u64, y: &[f64], trim: &[f64], dt_s: f64, u: &mut [f64]) -> Result<(), SimError> {
+        let nc = u.len();
+        match self {
             Inputs::Fn(f) => {
                 u.copy_from_slice(trim);
-                f(k, &mut u);
+                f(k, u);
             }
             Inputs::Rows(rows) => {
                 if let Some(r) = rows.get(k as usize).or(rows.last()) {
@@ -123,31 +137,123 @@ pub fn simulate_flying(
                     u.copy_from_slice(trim);
                 }
             }
-            Inputs::Table(t) => t.command(k, plant.dt_s(), &mut u),
+            Inputs::Table(t) => t.command(k, dt_s, u),
             Inputs::Feedback(f) => {
                 u.copy_from_slice(trim);
-                f(k, &y, &mut u);
+                f(k, y, u);
             }
         }
-        let cmd = IncomingCommand::new(k, k + 1, 0, &u);
-        proc.offer(&cmd, k * dt).map_err(|r| SimError::Input { step: k, reason: r.describe().to_string() })?;
-        match step_through(plant, gust.as_deref_mut(), k, proc.held(), &mut y) {
-            StepOutcome::Ok => {}
-            StepOutcome::Saturated => out.saturated_steps += 1,
-            StepOutcome::Diverged => {
-                out.diverged_at = Some(k);
-                break;
-            }
-            StepOutcome::InvalidInput => unreachable!("validated above"),
-        }
-        out.rows.push(RecordRow {
-            step_index: k + 1,
-            sim_time_ns: (k + 1) * dt,
-            cmd: proc.held().to_vec(),
-            y: y.clone(),
-        });
+        Ok(())
     }
-    Ok(out)
+}
+
+/// One run's steps outside the plant: the command for step k from its inputs, validated and
+/// held as the runtime validates and holds it; the gust rates over the step (the run's own
+/// turbulence and gusts); and the recorded rows. [`simulate_flying`] drives one with a single
+/// plant; a batch of runs (`aeroplant campaign`) drives one per run with a
+/// [`crate::plant::batch::BatchPlant`], so both give the same rows. `G` is the gust input, owned
+/// or borrowed.
+pub struct RunSteps<I, G> {
+    inputs: I,
+    gust: Option<G>,
+    proc: CommandProcessor,
+    u: Vec<f64>,
+    /// The outputs at step k (what a controller in the loop reads).
+    y: Vec<f64>,
+    out: SimOutput,
+    k: u64,
+    n_steps: u64,
+    dt_ns: u64,
+    done: bool,
+}
+
+impl<I: CommandSource, G: BorrowMut<GustInput>> RunSteps<I, G> {
+    /// Starts a run of `n_steps` from `plant`'s current state: with a gust, the plant's gust
+    /// angles are set to its sample at t = 0 (the run's initial condition).
+    pub fn start(plant: &mut DiscretePlant, inputs: I, n_steps: u64, gust: Option<G>) -> Self {
+        if let Some(g) = gust.as_ref() {
+            plant.set_gust_angles(g.borrow().initial_angles());
+        }
+        let limits: Vec<_> = plant.actuators().iter().map(|a| a.limits).collect();
+        let watchdog = WatchdogSettings { timeout_ns: u64::MAX, ..Default::default() };
+        Self {
+            inputs,
+            gust,
+            proc: CommandProcessor::new(plant.trim_command(), &limits, watchdog, 0),
+            u: plant.trim_command().to_vec(),
+            y: plant.outputs().to_vec(),
+            out: SimOutput { rows: Vec::with_capacity(n_steps as usize), diverged_at: None, saturated_steps: 0 },
+            k: 0,
+            n_steps,
+            dt_ns: dt_ns(plant.dt_s()),
+            done: n_steps == 0,
+        }
+    }
+
+    /// Whether the run has taken its last step (or diverged).
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// The step to take next.
+    pub fn step_index(&self) -> u64 {
+        self.k
+    }
+
+    /// The run's gust input.
+    pub fn gust_mut(&mut self) -> Option<&mut GustInput> {
+        self.gust.as_mut().map(|g| g.borrow_mut())
+    }
+
+    /// The trim the held command is about moved (a moving flight condition).
+    pub fn follow_trim(&mut self, trim: &[f64]) {
+        self.proc.follow_trim(trim);
+    }
+
+    /// The held command for step k (validated, as the runtime validates it: an invalid one is
+    /// an error naming the step) and the gust rates over it (empty without a gust); `trim` and
+    /// `dt_s` are the plant's now.
+    pub fn next(&mut self, trim: &[f64], dt_s: f64) -> Result<(&[f64], &[f64]), SimError> {
+        let k = self.k;
+        self.inputs.command(k, &self.y, trim, dt_s, &mut self.u)?;
+        let cmd = IncomingCommand::new(k, k + 1, 0, &self.u);
+        self.proc
+            .offer(&cmd, k * self.dt_ns)
+            .map_err(|r| SimError::Input { step: k, reason: r.describe().to_string() })?;
+        let rates: &[f64] = match self.gust.as_mut() {
+            None => &[],
+            Some(g) => g.borrow_mut().rates((k + 1) as f64 * dt_s),
+        };
+        Ok((self.proc.held(), rates))
+    }
+
+    /// Records step k: its outcome and the outputs y_k+1. A diverged run ends there (no row).
+    pub fn record(&mut self, outcome: StepOutcome, y: &[f64]) {
+        match outcome {
+            StepOutcome::Ok => {}
+            StepOutcome::Saturated => self.out.saturated_steps += 1,
+            StepOutcome::Diverged => {
+                self.out.diverged_at = Some(self.k);
+                self.done = true;
+                return;
+            }
+            StepOutcome::InvalidInput => unreachable!("validated by next"),
+        }
+        self.y.copy_from_slice(y);
+        self.out.rows.push(RecordRow {
+            step_index: self.k + 1,
+            sim_time_ns: (self.k + 1) * self.dt_ns,
+            cmd: self.proc.held().to_vec(),
+            y: y.to_vec(),
+        });
+        self.k += 1;
+        self.done = self.k >= self.n_steps;
+    }
+
+    /// The recorded run.
+    pub fn finish(self) -> SimOutput {
+        self.out
+    }
 }
 
 /// A doublet on one surface: +A for `width_s`, then −A for `width_s`, added to trim.

@@ -324,3 +324,103 @@ fn the_example_campaign_spec_is_the_thousand_run_turbulence_campaign() {
     assert!(runs.iter().all(|r| r.kind == "turbulence" && r.duration_s == 60.0));
     assert_eq!(runs[7].turbulence.as_deref(), Some("dryden:level=moderate,alt=300.0,seed=8"));
 }
+
+/// Every file under `dir` (relative path, bytes), sorted.
+fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    for sub in ["rows", "runs"] {
+        let Ok(rd) = std::fs::read_dir(dir.join(sub)) else { continue };
+        for e in rd {
+            let p = e.unwrap().path();
+            out.push((p.strip_prefix(dir).unwrap().to_path_buf(), std::fs::read(&p).unwrap()));
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Runs of every kind, three lengths and both controllers in one block (and refilled slots):
+/// the lockstep campaign writes the bytes of the one-run-at-a-time campaign, recordings and table.
+#[test]
+fn lockstep_blocks_of_mixed_runs_are_bit_identical_to_single_runs() {
+    let d = scratch("lockstep");
+    std::fs::write(d.join("in.csv"), "t,aileron_L\n0,0\n0.2,0.01\n0.4,-0.01\n").unwrap();
+    let body = r#"duration_s = 0.8
+[[turbulence]]
+model = "dryden"
+sigma = 1.5
+L = 300
+seeds = [5, 6]
+duration_s = 1.1
+controller = ["none", "example"]
+[[gust]]
+H = [20, 80]
+U = 6
+duration_s = 0.5
+[[doublet]]
+surface = "ruddervator_L"
+amplitude = 0.01
+start = 0.1
+width = 0.2
+controller = ["example", "none"]
+[[input]]
+file = "in.csv"
+duration_s = 0.7
+"#;
+    let sp = spec(&d, "mixed.toml", body);
+    let single = d.join("single");
+    ok(&["campaign", s(&sp), "-o", s(&single), "--record", "--jobs", "1", "--batch", "1"]);
+    let want = files(&single);
+    assert_eq!(want.len(), 2 * 9, "nine runs, a row and a recording each");
+    let table = std::fs::read_to_string(single.join("results.csv")).unwrap();
+    let steps: std::collections::BTreeSet<&str> =
+        table.lines().skip(1).map(|l| l.split(',').nth(14).unwrap()).collect();
+    assert!(steps.len() >= 3, "runs of three lengths: {steps:?}");
+    for (tag, jobs, batch) in [("one", "1", "16"), ("refill", "2", "3")] {
+        let out = d.join(tag);
+        ok(&["campaign", s(&sp), "-o", s(&out), "--record", "--jobs", jobs, "--batch", batch]);
+        let got = files(&out);
+        assert_eq!(got.len(), want.len(), "--batch {batch}");
+        for ((pa, a), (pb, b)) in want.iter().zip(&got) {
+            assert_eq!(pa, pb);
+            assert!(a == b, "--batch {batch} --jobs {jobs}: {} differs from the single run's", pa.display());
+        }
+        assert_eq!(std::fs::read_to_string(out.join("results.csv")).unwrap(), table);
+    }
+}
+
+/// Runs that diverge at different steps leave a block one by one, as they stop alone; a run
+/// whose command is refused mid-block fails the campaign with the error of the single run, and
+/// the runs that finished are the single runs' bytes.
+#[test]
+fn diverging_and_refused_runs_in_a_block_end_as_they_do_alone() {
+    let d = scratch("lockstep-ends");
+    std::fs::write(d.join("p.toml"), "rate_hz = 1000\n[divergence]\nmax_state_norm = 2\n").unwrap();
+    let sp = spec(&d, "diverge.toml", "config = \"p.toml\"\nduration_s = 1.0\n[[gust]]\nH = 50\nU = [1, 5, 15, 30]\n");
+    let (a, b) = (d.join("a"), d.join("b"));
+    ok(&["campaign", s(&sp), "-o", s(&a), "--record", "--jobs", "1", "--batch", "1"]);
+    ok(&["campaign", s(&sp), "-o", s(&b), "--record", "--jobs", "1", "--batch", "8"]);
+    assert!(files(&a) == files(&b), "the diverging runs differ between --batch 1 and --batch 8");
+    let table = std::fs::read_to_string(a.join("results.csv")).unwrap();
+    let diverged: Vec<&str> = table.lines().skip(1).map(|l| l.split(',').nth(16).unwrap()).collect();
+    assert!(diverged[0].is_empty() && diverged[1..].iter().all(|k| !k.is_empty()), "{diverged:?}");
+    assert!(diverged[1] != diverged[2] && diverged[2] != diverged[3], "{diverged:?}");
+
+    // 0.5 rad is beyond the ±0.349 rad limits: refused at the doublet's start (step 300).
+    let body = "duration_s = 1.0\n[[gust]]\nH = 50\nU = 3\nduration_s = 0.6\n[[doublet]]\nsurface = \"aileron_L\"\namplitude = [0.01, 0.5, 0.02]\nstart = 0.3\nwidth = 0.2\n";
+    let sp = spec(&d, "refused.toml", body);
+    let (a, b) = (d.join("ra"), d.join("rb"));
+    let ea = fails(&["campaign", s(&sp), "-o", s(&a), "--jobs", "1", "--batch", "1"]);
+    let eb = fails(&["campaign", s(&sp), "-o", s(&b), "--jobs", "1", "--batch", "8"]);
+    let last = |e: &str| e.lines().last().unwrap_or_default().to_string();
+    assert_eq!(last(&ea), "error: run r0002: command for step 300: deflection outside the position limits");
+    assert_eq!(last(&eb), last(&ea));
+    // one at a time, the runs before the refused one finished; in a block, the runs started with it
+    let (fa, fb) = (files(&a), files(&b));
+    assert_eq!(
+        fa.iter().map(|f| f.0.clone()).collect::<Vec<_>>(),
+        [PathBuf::from("rows/r0000.csv"), "rows/r0001.csv".into()]
+    );
+    assert_eq!(fb.len(), 3, "{:?}", fb.iter().map(|f| &f.0).collect::<Vec<_>>());
+    assert!(fa.iter().all(|f| fb.contains(f)));
+}

@@ -56,7 +56,7 @@ fn check_batch_against_singles(plant: &DiscretePlant, k: usize, steps: usize, wi
             let yc = &yb[c * ny..(c + 1) * ny];
             assert!(yc.iter().zip(&ys).all(|(a, b)| a.to_bits() == b.to_bits()), "step {s} run {c}: outputs differ");
             assert!(
-                batch.state(c).iter().zip(p.state()).all(|(a, b)| a.to_bits() == b.to_bits()),
+                batch.state(c).zip(p.state()).all(|(a, b)| a.to_bits() == b.to_bits()),
                 "step {s} run {c}: states differ"
             );
             assert_eq!(batch.is_diverged(c), p.is_diverged());
@@ -71,8 +71,9 @@ fn every_run_of_a_batch_equals_the_single_plant_bit_for_bit() {
     for kind in KernelKind::ALL.into_iter().filter(|k| k.available()) {
         let mut p = base.clone();
         p.set_kernel(kind).unwrap();
-        // K across the kernel's column groups (1, a partial group, several groups + a tail)
-        for k in [1, 3, 9] {
+        // K across the kernels' run vectors and tiles (AVX-512: 8 and 32, AVX2: 4 and 12): one
+        // run, partial vectors, a tile and a tail
+        for k in [1, 2, 3, 5, 9, 33] {
             let seen = check_batch_against_singles(&p, k, 300, true);
             assert!(seen[0] > 0, "{kind:?} K = {k}: {seen:?}");
             if k >= 3 {
@@ -95,5 +96,58 @@ fn a_diverging_run_stops_alone_as_the_single_plant_does() {
         q.set_kernel(kind).unwrap();
         let seen = check_batch_against_singles(&q, 6, 400, false);
         assert!(seen[3] > 0 && seen[0] > 0, "{kind:?}: {seen:?}");
+    }
+}
+
+#[test]
+fn reloaded_and_parked_slots_step_as_their_own_plants() {
+    // 17 states + inputs: the panels (6 and 4 rows) end in a partial one.
+    let syn = synthetic_aircraft(2, 1, &["elevator", "aileron", "rudder"], 5);
+    let specs = [aeroplant::plant::ActuatorSpec::default(); 3];
+    let p = DiscretePlant::new(&syn.model, &specs, PlantOptions::new(1e-3)).unwrap();
+    assert_ne!(p.n_states() % 6, 0);
+    for kind in KernelKind::ALL.into_iter().filter(|k| k.available()) {
+        let mut q = p.clone();
+        q.set_kernel(kind).unwrap();
+        let k = 5;
+        let mut batch = BatchPlant::new(&q, k);
+        let mut singles: Vec<Option<DiscretePlant>> = (0..k).map(|_| Some(q.clone())).collect();
+        let (nc, ny) = (q.n_inputs(), q.n_outputs());
+        let (mut ub, mut yb, mut outcomes) = (vec![0.0; nc * k], vec![0.0; ny * k], vec![StepOutcome::Ok; k]);
+        let mut ys = vec![0.0; ny];
+        for s in 0..200 {
+            // slot 3 parked from step 40 to 90, then given a fresh plant stepped 7 times on its own;
+            // the last slot parked from step 120 on (the products then stop one slot short)
+            if s == 40 {
+                batch.park(3);
+                singles[3] = None;
+            }
+            if s == 90 {
+                let mut fresh = q.clone();
+                for _ in 0..7 {
+                    fresh.step(&command(q.trim_command(), 0, 60), &mut ys);
+                }
+                batch.load(3, &fresh);
+                singles[3] = Some(fresh);
+            }
+            if s == 120 {
+                batch.park(k - 1);
+                singles[k - 1] = None;
+            }
+            for c in 0..k {
+                ub[c * nc..(c + 1) * nc].copy_from_slice(&command(q.trim_command(), c, s));
+            }
+            batch.step(&ub, &[], &mut yb, &mut outcomes);
+            for (c, single) in singles.iter_mut().enumerate() {
+                let Some(sp) = single else {
+                    assert!(batch.is_parked(c));
+                    continue;
+                };
+                let o = sp.step(&ub[c * nc..(c + 1) * nc], &mut ys);
+                assert_eq!(outcomes[c], o, "{kind:?} step {s} run {c}");
+                assert!(yb[c * ny..(c + 1) * ny].iter().zip(&ys).all(|(a, b)| a.to_bits() == b.to_bits()));
+                assert!(batch.state(c).zip(sp.state()).all(|(a, b)| a.to_bits() == b.to_bits()));
+            }
+        }
     }
 }

@@ -182,3 +182,57 @@ fn dispatched_plant_tracks_the_baseline_plant_over_1000_steps_of_the_bundled_mod
     // the run moved the plant (the comparison is not of zeros)
     assert!(norm(pb.state()) > 1e-6, "‖x‖ = {}", norm(pb.state()));
 }
+
+#[test]
+fn batched_product_is_each_kernels_own_matvec_bit_for_bit_on_every_edge_shape() {
+    let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+    // rows: below, at and across the panel heights (6 for AVX-512, 4 for AVX2), the plant's
+    // n = 140 and its dense output rows; columns: none, below the baseline's four, odd, 143.
+    let shapes = [(1, 1), (2, 0), (3, 5), (5, 3), (6, 7), (7, 4), (11, 9), (13, 16), (25, 31), (140, 143), (23, 143)];
+    // runs: one, partial vectors and tiles of every kernel, exact tiles, a tile and one more.
+    let runs = [1, 2, 3, 4, 5, 7, 8, 9, 12, 13, 16, 31, 32, 33, 40, 65];
+    for kern in available() {
+        for &(nr, nz) in &shapes {
+            let a: Vec<f64> = (0..nr * nz).map(|_| rng.next()).collect();
+            let packed = kern.pack(&a, nr, nz);
+            for &k in &runs {
+                // runs inner: entry j of run c at j·k + c
+                let z: Vec<f64> = (0..nz * k).map(|_| rng.next()).collect();
+                let mut out = vec![f64::NAN; nr * k];
+                kern.gemm(&mut out, &packed, &z, k);
+                let mut col = vec![0.0; nz];
+                let mut want = vec![0.0; nr];
+                for c in 0..k {
+                    for (j, v) in col.iter_mut().enumerate() {
+                        *v = z[j * k + c];
+                    }
+                    kern.gemv(&mut want, &a, &col);
+                    for i in 0..nr {
+                        assert_eq!(
+                            out[i * k + c].to_bits(),
+                            want[i].to_bits(),
+                            "{:?}: {nr} x {nz}, K = {k}: row {i} of run {c}",
+                            kern.kind()
+                        );
+                    }
+                }
+                // a prefix of the runs leaves the others alone
+                if k > 1 {
+                    let used = k / 2 + 1;
+                    let mut part = vec![7.0; nr * k];
+                    kern.gemm_prefix(&mut part, &packed, &z, k, used);
+                    for i in 0..nr {
+                        for c in 0..k {
+                            let v = part[i * k + c];
+                            if c < used {
+                                assert_eq!(v.to_bits(), out[i * k + c].to_bits(), "{:?} prefix", kern.kind());
+                            } else {
+                                assert_eq!(v, 7.0, "{:?} prefix wrote run {c}", kern.kind());
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
