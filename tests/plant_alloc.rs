@@ -114,6 +114,14 @@ fn batch_plant_step_does_not_allocate() {
                 for (i, v) in u.iter_mut().enumerate() {
                     *v = 0.01 * ((s / 500 + i as u64) % 3) as f64;
                 }
+                // a campaign's slots: one parked, then given another run; the last one parked
+                // (the products stop short of it)
+                match s {
+                    1000 => b.park(2),
+                    2000 => b.load(2, &p),
+                    3000 => b.park(k - 1),
+                    _ => {}
+                }
                 b.step(&u, &[], &mut y, &mut out);
             }
             u[0] = f64::NAN;
