@@ -370,9 +370,9 @@ fn batch_table(quick: bool) {
     pb.set_kernel(KernelKind::Baseline).unwrap();
     let peaks: Vec<Option<f64>> = kinds.iter().map(|&k| fma_peak_per_ns(k, rounds * 2)).collect();
     println!(
-        "| kernel | K | batch step | per run | single step (same kernel) | per run / single | single step (baseline) | per run / baseline single | roof per run | per run / roof | 0.3 × single | 0.3 × single reachable |"
+        "| kernel | K | batch step | per run | [Φ Γ] product alone, per run | single step (same kernel) | per run / single | single step (baseline) | per run / baseline single | roof per run | per run / roof | 0.3 × single | 0.3 × single reachable |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (&kind, peak) in kinds.iter().zip(&peaks) {
         let mut p = base.clone();
         p.set_kernel(kind).unwrap();
@@ -384,9 +384,19 @@ fn batch_table(quick: bool) {
             let mut u = vec![0.0; nc * k];
             let mut y = vec![0.0; ny * k];
             let mut out = vec![StepOutcome::Ok; k];
-            let (mut t_b, mut t_s, mut t_0) = (f64::MAX, f64::MAX, f64::MAX);
+            let (mut t_b, mut t_s, mut t_0, mut t_g) = (f64::MAX, f64::MAX, f64::MAX, f64::MAX);
             let mut s = 0u64;
+            // The state product alone, on the batch's own packing.
+            let kern = GemvKernel::new(kind).unwrap();
+            let (rows_g, _, cols) = b.product_shape();
+            let packed = kern.pack(p.state_update_matrix(), rows_g, cols);
+            let zb: Vec<f64> = (0..cols * k).map(|i| 1e-3 * (i as f64).sin()).collect();
+            let mut xb = vec![0.0; rows_g * k];
             for _ in 0..rounds {
+                t_g = t_g.min(min_ns(1, (400 / k).max(4), || {
+                    kern.gemm(&mut xb, black_box(&packed), black_box(&zb), k);
+                    black_box(&xb);
+                }));
                 t_b = t_b.min(min_ns(1, (400 / k).max(4), || {
                     s += 1;
                     for (i, v) in u.iter_mut().enumerate() {
@@ -411,9 +421,15 @@ fn batch_table(quick: bool) {
                 KernelKind::Avx2Fma => 4,
                 KernelKind::Baseline => 1,
             };
+            // K = 1 is the mat-vec (rows in vectors), K > 1 the batched tiles (runs in vectors).
+            let (rows_g, rows_h, cols) = b.product_shape();
+            let fmas = if k == 1 {
+                (rows_g.div_ceil(lanes) + rows_h.div_ceil(lanes)) * cols
+            } else {
+                (rows_g + rows_h) * cols * k.div_ceil(lanes)
+            } as f64;
             let (roof, vs_roof) = match peak {
                 Some(pk) => {
-                    let fmas = (b.macs_per_run() * k.div_ceil(lanes)) as f64;
                     let r = fmas / pk / k as f64;
                     (format!("{r:.0}"), format!("{:.2}", per / r))
                 }
@@ -422,7 +438,7 @@ fn batch_table(quick: bool) {
             let target = 0.3 * t_s;
             let reachable = match peak {
                 Some(pk) => {
-                    let r = (b.macs_per_run() * k.div_ceil(lanes)) as f64 / pk / k as f64;
+                    let r = fmas / pk / k as f64;
                     if target >= r {
                         format!("yes (roof {:.2} × single)", r / t_s)
                     } else {
@@ -432,26 +448,24 @@ fn batch_table(quick: bool) {
                 None => "-".into(),
             };
             println!(
-                "| {} | {k} | {t_b:.0} | {per:.0} | {t_s:.0} | {:.2} | {t_0:.0} | {:.2} | {roof} | {vs_roof} | {target:.0} | {reachable} |",
+                "| {} | {k} | {t_b:.0} | {per:.0} | {:.0} | {t_s:.0} | {:.2} | {t_0:.0} | {:.2} | {roof} | {vs_roof} | {target:.0} | {reachable} |",
                 kind.name(),
+                t_g / k as f64,
                 per / t_s,
                 per / t_0
             );
         }
     }
-    let nz = base.n_states() + base.n_inputs() + base.gusts().len();
-    let rows = BatchPlant::new(&base, 1).macs_per_run() / nz;
+    let (rows_g, rows_h, nz) = BatchPlant::new(&base, 1).product_shape();
     println!("\nbatch step = [Φ Γ]·[X; U] (n × K, one blocked product) + clamps + guard per run + dense rows of [C D]·[X⁺; U].");
     for (&kind, peak) in kinds.iter().zip(&peaks) {
         if let Some(pk) = peak {
             let (w, lanes) = if kind == KernelKind::Avx512 { ("_mm512_fmadd_pd", 8) } else { ("_mm256_fmadd_pd", 4) };
             println!(
-                "\nroof ({}): the FMA peak, {pk:.2} FMA instructions per ns ({:.1} double FMAs per ns), measured in this run by {FMA_CHAINS} independent {w} chains (no loads; min over {} bursts of 20000 rounds). Per-run floor = the FMA instructions the batched step issues, {rows} rows of both products ({} of [Φ Γ], {} dense of [C D]) × {nz} columns × ⌈K / {lanes}⌉ run vectors, / K / peak. 0.3 × single is reachable only if it is at or above that floor.",
+                "\nroof ({}): the FMA peak, {pk:.2} FMA instructions per ns ({:.1} double FMAs per ns), measured in this run by {FMA_CHAINS} independent {w} chains (no loads; min over {} bursts of 20000 rounds). Per-run floor = the FMA instructions the batched step issues, / K / peak: for K > 1 the rows of both products ({rows_g} of [Φ Γ] + {rows_h} dense of [C D]) × {nz} columns × ⌈K / {lanes}⌉ run vectors; for K = 1 (the mat-vec) ⌈rows / {lanes}⌉ row vectors of each product × {nz} columns. 0.3 × single is reachable only if it is at or above that floor; the floor leaves out the per-run clamps, divergence test and output map.",
                 kind.name(),
                 pk * lanes as f64,
                 rounds * 2,
-                base.n_states(),
-                rows - base.n_states(),
             );
         }
     }

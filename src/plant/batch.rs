@@ -58,8 +58,6 @@ pub struct BatchPlant {
     parts: Vec<f64>,
     /// Last finite outputs, ny × K, one run after the other.
     y: Vec<f64>,
-    /// Scratch outputs of one run.
-    yn: Vec<f64>,
     /// Per run: advanced this step (valid input, not diverged, not parked).
     live: Vec<bool>,
     diverged: Vec<bool>,
@@ -93,7 +91,6 @@ impl BatchPlant {
             yd: vec![0.0; nd * k],
             parts: vec![0.0; 8 * k],
             y: (0..k).flat_map(|_| y0.iter().copied()).collect(),
-            yn: vec![0.0; ny],
             live: vec![false; k],
             diverged: vec![plant.is_diverged(); k],
             parked: vec![false; k],
@@ -238,17 +235,18 @@ impl BatchPlant {
                 yc.copy_from_slice(&self.y[c * ny..(c + 1) * ny]);
                 continue;
             }
+            // The outputs go straight to the caller's block; the last finite ones are kept.
             let (yd, zn) = (&self.yd, &self.zn);
-            self.out_map.finish(|r| yd[r * k + c], |j| zn[j * k + c], &mut self.yn);
-            if self.yn.iter().any(|v| !v.is_finite()) {
+            self.out_map.finish(|r| yd[r * k + c], |j| zn[j * k + c], yc);
+            let last = &mut self.y[c * ny..(c + 1) * ny];
+            if yc.iter().any(|v| !v.is_finite()) {
                 self.diverged[c] = true;
                 self.live[c] = false;
                 outcomes[c] = StepOutcome::Diverged;
-                yc.copy_from_slice(&self.y[c * ny..(c + 1) * ny]);
+                yc.copy_from_slice(last);
                 continue;
             }
-            self.y[c * ny..(c + 1) * ny].copy_from_slice(&self.yn);
-            yc.copy_from_slice(&self.yn);
+            last.copy_from_slice(yc);
         }
         // A run not advanced keeps [x; u] as it was (with the command it was given, as the
         // single plant keeps it); the others take [x⁺; u].
@@ -297,9 +295,9 @@ impl BatchPlant {
     pub fn kernel(&self) -> KernelKind {
         self.kernel.kind()
     }
-    /// Fused multiply-adds of one step's two products per run (n + dense output rows) × (n + m):
-    /// what the compute roof of a batched step counts.
-    pub fn macs_per_run(&self) -> usize {
-        (self.g.rows() + self.hd.rows()) * self.g.cols()
+    /// The shape of one step's two products: (rows of [Φ Γ] = n, dense rows of [C D], columns
+    /// n + m); a run's multiply-adds per step are (n + dense rows) × columns.
+    pub fn product_shape(&self) -> (usize, usize, usize) {
+        (self.g.rows(), self.hd.rows(), self.g.cols())
     }
 }

@@ -149,6 +149,9 @@ pub struct PackedMatrix {
     nr: usize,
     nz: usize,
     data: Vec<f64>,
+    /// A as given, for the SIMD kernels' one-run product (the mat-vec); empty for the baseline
+    /// (its `data` is A as given).
+    colmajor: Vec<f64>,
 }
 
 impl PackedMatrix {
@@ -200,7 +203,8 @@ impl GemvKernel {
                 d
             }
         };
-        PackedMatrix { kind: self.kind, nr, nz, data }
+        let colmajor = if self.kind == KernelKind::Baseline { Vec::new() } else { a.to_vec() };
+        PackedMatrix { kind: self.kind, nr, nz, data, colmajor }
     }
 
     /// OUT = A Z for `k` runs, in the runs-inner layout: `z` is nz × k with element (j, c) at
@@ -228,6 +232,15 @@ impl GemvKernel {
         if k == 0 || nr == 0 {
             return;
         }
+        if ld == 1 {
+            // One run: the block is the run's column, and the mat-vec itself is the product
+            // (row-wide vectors instead of one lane in eight). `gemv` wants A column-major.
+            match self.kind {
+                KernelKind::Baseline => self.gemv(out, &a.data, z),
+                _ => self.gemv(out, &a.colmajor, z),
+            }
+            return;
+        }
         match self.kind {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: a GemvKernel of kind Avx512 is only built after is_x86_feature_detected!
@@ -241,30 +254,42 @@ impl GemvKernel {
     }
 }
 
-/// The baseline's mat-vec order ([`gemv_baseline`]) for k runs side by side: row i of every
-/// run is summed as the single kernel sums it (four columns a pass, ((a0 z0 + a1 z1) +
-/// (a2 z2 + a3 z3)) added to the row, then the remaining columns one by one); the loop over the
-/// runs is the one the compiler vectorises.
+/// The baseline's mat-vec ([`gemv_baseline`]) of each of k runs side by side, in its order: row
+/// i of a run is the single kernel's sum (four columns a pass, ((a0 z0 + a1 z1) + (a2 z2 +
+/// a3 z3)) added to the row, then the remaining columns one by one). A run at a time, rows in
+/// chunks of up to 320 held on the stack (the plant sizes in one chunk), so A is read front to
+/// back as the mat-vec reads it.
 fn gemm_baseline(out: &mut [f64], a: &[f64], z: &[f64], nr: usize, nz: usize, ld: usize, k: usize) {
+    const CHUNK: usize = 320;
     let full = nz / 4 * 4;
-    let row = |j: usize| &z[j * ld..j * ld + k];
-    for (i, o) in out.chunks_exact_mut(ld).enumerate() {
-        let o = &mut o[..k];
-        o.fill(0.0);
-        let mut j = 0;
-        while j < full {
-            let (a0, a1, a2, a3) = (a[j * nr + i], a[(j + 1) * nr + i], a[(j + 2) * nr + i], a[(j + 3) * nr + i]);
-            let (z0, z1, z2, z3) = (row(j), row(j + 1), row(j + 2), row(j + 3));
-            for ((((o, &z0), &z1), &z2), &z3) in o.iter_mut().zip(z0).zip(z1).zip(z2).zip(z3) {
-                *o += (a0 * z0 + a1 * z1) + (a2 * z2 + a3 * z3);
+    let mut acc = [0.0f64; CHUNK];
+    for c in 0..k {
+        let zc = |j: usize| z[j * ld + c];
+        let mut i0 = 0;
+        while i0 < nr {
+            let rows = CHUNK.min(nr - i0);
+            let acc = &mut acc[..rows];
+            acc.fill(0.0);
+            let col = |j: usize| &a[j * nr + i0..j * nr + i0 + rows];
+            let mut j = 0;
+            while j < full {
+                let (z0, z1, z2, z3) = (zc(j), zc(j + 1), zc(j + 2), zc(j + 3));
+                let (c0, c1, c2, c3) = (col(j), col(j + 1), col(j + 2), col(j + 3));
+                for ((((o, &a0), &a1), &a2), &a3) in acc.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
+                    *o += (a0 * z0 + a1 * z1) + (a2 * z2 + a3 * z3);
+                }
+                j += 4;
             }
-            j += 4;
-        }
-        for j in full..nz {
-            let aij = a[j * nr + i];
-            for (o, &zj) in o.iter_mut().zip(row(j)) {
-                *o += aij * zj;
+            for j in full..nz {
+                let zj = zc(j);
+                for (o, &aij) in acc.iter_mut().zip(col(j)) {
+                    *o += aij * zj;
+                }
             }
+            for (r, &v) in acc.iter().enumerate() {
+                out[(i0 + r) * ld + c] = v;
+            }
+            i0 += rows;
         }
     }
 }
