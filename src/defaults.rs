@@ -195,3 +195,12 @@ pub const CAMPAIGN_PROGRESS_LINES: usize = 10;
 /// AVX-512 register tile (32 runs) is full; more runs per block add nothing per run and only
 /// delay the first finished rows (`bench_plant --step-only`, `bench_campaign`).
 pub const CAMPAIGN_BATCH_RUNS: usize = 32;
+
+/// Bytes of recorded rows one campaign job's lockstep block may hold (every run of a block keeps
+/// its rows until it ends): 512 MiB, so two jobs of 32 runs of 10 s, or of 10 runs of 60 s, fit
+/// in a few GiB; a block of longer runs gets fewer slots (`docs/campaigns.md`).
+pub const CAMPAIGN_BATCH_MEMORY_BYTES: usize = 512 << 20;
+
+/// A recorded row's bytes beyond its values (its two vectors' headers and allocations, the step
+/// and time), for [`CAMPAIGN_BATCH_MEMORY_BYTES`].
+pub const CAMPAIGN_ROW_OVERHEAD_BYTES: usize = 96;

@@ -166,13 +166,19 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String> {
         write(run, &s.sim)
     };
     // A schedule moves the model during a run: such runs cannot share one batched plant.
-    let lockstep = args.batch > 1 && cfg.schedule.is_none();
+    // Every run of a block holds its rows until it ends: at most K runs, and no more than the
+    // memory budget of a job's block allows for the longest run.
+    let longest = todo.iter().map(|r| (r.duration_s * cfg.rate_hz).round() as u64).max().unwrap_or(0);
+    let row_bytes = 8 * (plant.n_outputs() + plant.n_inputs()) + crate::defaults::CAMPAIGN_ROW_OVERHEAD_BYTES;
+    let fit = crate::defaults::CAMPAIGN_BATCH_MEMORY_BYTES / (longest.max(1) as usize * row_bytes).max(1);
+    let batch = args.batch.min(fit).max(1);
+    let lockstep = batch > 1 && cfg.schedule.is_none();
     let computed = if lockstep {
         exec::run_workers(todo.len(), jobs, max_runs()?, &progress, |q| {
             lockstep_worker(
                 q,
                 &plant,
-                args.batch,
+                batch,
                 |i| plan(todo[i]),
                 |i, sim| write(todo[i], sim),
                 |i, e| fail(todo[i], e.into()),
