@@ -191,10 +191,11 @@ pub const CAMPAIGN_EXCEEDANCE_FRACTIONS: &[f64] = &[0.5];
 pub const CAMPAIGN_PROGRESS_LINES: usize = 10;
 
 /// Runs a campaign job steps in lockstep through one batched plant (`aeroplant campaign
-/// --batch`): at K = 32 a run of the n = 140 plant costs about 0.4 of its single step, where the
-/// AVX-512 register tile (32 runs) is full; more runs per block add nothing per run and only
-/// delay the first finished rows (`bench_plant --step-only`, `bench_campaign`).
-pub const CAMPAIGN_BATCH_RUNS: usize = 32;
+/// --batch`): `bench_plant --step-only` gives the n = 140 step about half a single step per run
+/// from K = 16 on (K = 32 and 64 no better: the product is at the FMA roof, the rest is per run);
+/// in `bench_campaign` the step is a small part of a run (the statistics and the recording
+/// dominate) and larger blocks only hold more rows in memory and interleave the runs' rows.
+pub const CAMPAIGN_BATCH_RUNS: usize = 16;
 
 /// Bytes of recorded rows one campaign job's lockstep block may hold (every run of a block keeps
 /// its rows until it ends): 512 MiB, so two jobs of 32 runs of 10 s, or of 10 runs of 60 s, fit
