@@ -3,7 +3,9 @@
 //!
 //! Owns: the baseline kernel (portable, fixed summation order, what every build can run), the
 //! x86-64 SIMD kernels (AVX2 + FMA, AVX-512F), the CPU feature detection that picks one, the
-//! `AEROPLANT_KERNEL` override and the rounding bound the kernels agree to. The choice is made
+//! `AEROPLANT_KERNEL` override and the rounding bound the kernels agree to; and each kernel's
+//! batched product for K runs ([`GemvKernel::gemm`] over a [`PackedMatrix`]: runs in the SIMD
+//! lanes, each run bit for bit the kernel's own mat-vec). The choice is made
 //! once, when a plant is built ([`GemvKernel::from_env`]); a step calls the stored function
 //! pointer and never detects, reads the environment or allocates.
 //!
