@@ -189,3 +189,31 @@ pub const CAMPAIGN_EXCEEDANCE_FRACTIONS: &[f64] = &[0.5];
 /// Progress lines of a campaign whose stderr is not a terminal (a log file, a batch job): one
 /// per tenth of the runs keeps a Slurm log readable for a thousand runs.
 pub const CAMPAIGN_PROGRESS_LINES: usize = 10;
+
+/// Runs a campaign job steps in lockstep through one batched plant (`aeroplant campaign
+/// --batch`) when it has the machine to itself: `bench_plant --step-only` gives the n = 140 step
+/// about half a single step per run from K = 16 on (K = 32 and 64 no better: the product is at
+/// the FMA roof, the rest is per run); larger blocks only hold more rows in memory.
+pub const CAMPAIGN_BATCH_RUNS: usize = 16;
+
+/// The default `--batch` for `jobs` parallel jobs: [`CAMPAIGN_BATCH_RUNS`] for one job, one run
+/// at a time for more. `bench_campaign` on the 2-vCPU AMD EPYC development machine, both in the
+/// same run: batching gives 1.14x the throughput of one run at a time with one job, and 0.94x
+/// with two (the compute-bound batched step shares the cores worse than the memory-bound single
+/// step), so the default is the faster one in each case; the results are the same bytes either way.
+pub fn campaign_batch_runs(jobs: usize) -> usize {
+    if jobs <= 1 {
+        CAMPAIGN_BATCH_RUNS
+    } else {
+        1
+    }
+}
+
+/// Bytes of recorded rows one campaign job's lockstep block may hold (every run of a block keeps
+/// its rows until it ends): 512 MiB, so two jobs of 32 runs of 10 s, or of 10 runs of 60 s, fit
+/// in a few GiB; a block of longer runs gets fewer slots (`docs/campaigns.md`).
+pub const CAMPAIGN_BATCH_MEMORY_BYTES: usize = 512 << 20;
+
+/// A recorded row's bytes beyond its values (its two vectors' headers and allocations, the step
+/// and time), for [`CAMPAIGN_BATCH_MEMORY_BYTES`].
+pub const CAMPAIGN_ROW_OVERHEAD_BYTES: usize = 96;

@@ -483,6 +483,17 @@ fn model_defaults() -> aeroplant::spec::ModelSpec {
 
 /// `--lags`: the gate's count range (every command fits through the gate), the count of a given
 /// rule, the minimum-state count.
+/// `campaign --batch`: the per-job-count default of `defaults::campaign_batch_runs`.
+fn check_campaign_batch(help: &str) -> Result<(), String> {
+    let (one, more) = (aeroplant::defaults::campaign_batch_runs(1), aeroplant::defaults::campaign_batch_runs(2));
+    let want = format!("Default: {one} with one job, {more} with more");
+    if help.contains(&want) {
+        Ok(())
+    } else {
+        Err(format!("the code's default is {one} runs with one job and {more} with more; the help lacks '{want}'"))
+    }
+}
+
 fn check_lags(help: &str) -> Result<(), String> {
     let (lo, hi) = (GATED_LAG_COUNTS[0], GATED_LAG_COUNTS[GATED_LAG_COUNTS.len() - 1]);
     let want = [
@@ -536,6 +547,7 @@ fn stated_default(cmd: &str, flag: &str) -> Option<Stated> {
         ("foxglove", "--config" | "--plant-id" | "--zenoh-connect") => Stated::Described,
         ("dlm", "--mach" | "--k" | "--x-cg" | "--output") => Stated::Described,
         ("campaign", "--output" | "--jobs") => Stated::Described,
+        ("campaign", "--batch") => Stated::Check(check_campaign_batch),
         _ => return None,
     })
 }
