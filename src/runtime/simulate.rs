@@ -266,16 +266,11 @@ pub struct Doublet {
 }
 
 impl Doublet {
-    /// Deflection increment at time t.
+    /// Deflection increment at time t (the shape of the example controller's pitch doublet,
+    /// [`aeroplant_law::Doublet`], on a surface).
     pub fn value_at(&self, t: f64) -> f64 {
-        let s = t - self.start_s;
-        if s < 0.0 || s >= 2.0 * self.width_s {
-            0.0
-        } else if s < self.width_s {
-            self.amplitude_rad
-        } else {
-            -self.amplitude_rad
-        }
+        aeroplant_law::Doublet { amplitude_rad: self.amplitude_rad, start_s: self.start_s, width_s: self.width_s }
+            .value_at(t)
     }
 }
 
