@@ -14,7 +14,7 @@ use super::CampaignError;
 use crate::plant::DiscretePlant;
 
 /// The parameter columns of the results table, in order (after `run`).
-pub const PARAM_COLUMNS: [&str; 13] = [
+pub const PARAM_COLUMNS: [&str; 14] = [
     "kind",
     "set",
     "controller",
@@ -28,6 +28,7 @@ pub const PARAM_COLUMNS: [&str; 13] = [
     "surface",
     "amplitude_rad",
     "input",
+    "condition",
 ];
 
 /// One run of a campaign.
@@ -60,6 +61,8 @@ pub struct Run {
     pub t0_s: Option<f64>,
     pub surface: Option<String>,
     pub amplitude_rad: Option<f64>,
+    /// The flight condition (a spec `conditions` entry) and its index; None: the model's own.
+    pub condition: Option<(usize, String)>,
 }
 
 fn num(v: f64) -> String {
@@ -87,6 +90,7 @@ impl Run {
             t0_s: None,
             surface: None,
             amplitude_rad: None,
+            condition: None,
         }
     }
 
@@ -107,6 +111,7 @@ impl Run {
             self.surface.clone().unwrap_or_default(),
             f(self.amplitude_rad),
             self.input.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+            self.condition.as_ref().map(|(_, c)| c.clone()).unwrap_or_default(),
         ]
     }
 
@@ -116,7 +121,12 @@ impl Run {
         if self.controller != Controller::None {
             return None;
         }
-        let mut a = vec![spec.model.display().to_string()];
+        // At a flight condition the model is the one `assemble --at` writes there.
+        let model = match &self.condition {
+            None => spec.model.display().to_string(),
+            Some((_, c)) => format!("<the model of `aeroplant assemble CASE --at {c}`>"),
+        };
+        let mut a = vec![model];
         if let Some(c) = &spec.config {
             a.extend(["--config".into(), c.display().to_string()]);
         }
@@ -231,6 +241,18 @@ pub fn expand(spec: &CampaignSpec) -> Result<Vec<Run>, CampaignError> {
             }
         }
     }
+    // With flight conditions: every run at each condition, condition by condition.
+    if !spec.conditions.is_empty() {
+        let base = std::mem::take(&mut runs);
+        for (ci, c) in spec.conditions.iter().enumerate() {
+            for r in &base {
+                let mut r = r.clone();
+                r.index = runs.len();
+                r.condition = Some((ci, c.clone()));
+                runs.push(r);
+            }
+        }
+    }
     let n = runs.len();
     for r in &mut runs {
         r.id = run_id(r.index, n);
@@ -302,6 +324,9 @@ pub fn campaign_hash(spec: &CampaignSpec, runs: &[Run]) -> Result<String, Campai
         ));
         if let Some(p) = &r.input {
             text.push_str(&format!(" input {}", file_hash(p)?));
+        }
+        if let Some((_, c)) = &r.condition {
+            text.push_str(&format!(" at {c:?}"));
         }
         text.push('\n');
     }

@@ -88,6 +88,10 @@ pub struct CampaignSpec {
     pub allow_unstable: bool,
     pub sets: Vec<RunSet>,
     pub exceedance: Exceedance,
+    /// Flight conditions (`assemble --at` points: `V=<m/s>[,altitude=<m>|,rho=<kg/m³>]`); every
+    /// run is flown at each, on the model the artifact's family gives there. Empty: the model's
+    /// own condition.
+    pub conditions: Vec<String>,
 }
 
 #[derive(Deserialize)]
@@ -109,6 +113,7 @@ struct RawSpec {
     #[serde(default)]
     input: Vec<RawInput>,
     exceedance: Option<RawExceedance>,
+    conditions: Option<Vec<String>>,
 }
 
 #[derive(Deserialize)]
@@ -424,6 +429,12 @@ pub fn parse(text: &str, path: &Path) -> Result<CampaignSpec, CampaignError> {
             exceedance.levels.insert(signal.clone(), l);
         }
     }
+    let conditions = raw.conditions.unwrap_or_default();
+    for (i, c) in conditions.iter().enumerate() {
+        crate::envelope::point::PointSpec::parse(c)
+            .and_then(|p| p.validate())
+            .map_err(|e| bad(&format!("conditions[{i}]"), format!("'{c}': {e}")))?;
+    }
     Ok(CampaignSpec {
         source: path.to_path_buf(),
         model: resolve(&raw.model),
@@ -432,6 +443,7 @@ pub fn parse(text: &str, path: &Path) -> Result<CampaignSpec, CampaignError> {
         allow_unstable: raw.allow_unstable,
         sets,
         exceedance,
+        conditions,
     })
 }
 

@@ -68,9 +68,12 @@ pub struct MergeArgs {
 fn list(spec: &cspec::CampaignSpec, runs: &[Run]) -> String {
     let mut s = String::new();
     for r in runs {
-        let sim = match r.simulate_args(spec) {
-            Some(a) => format!("aeroplant simulate {}", a.join(" ")),
-            None => format!("closed loop ({}): no simulate equivalent", r.controller.as_str()),
+        let sim = match (r.simulate_args(spec), &r.condition) {
+            (Some(a), _) => format!("aeroplant simulate {}", a.join(" ")),
+            (None, Some((_, c))) => {
+                format!("at {c}: the model `aeroplant assemble ... --at {c}` writes, {}", r.controller.as_str())
+            }
+            (None, None) => format!("closed loop ({}): no simulate equivalent", r.controller.as_str()),
         };
         s.push_str(&format!("{}\t{}\t{}\t{sim}\n", r.id, r.kind, r.set));
     }
@@ -109,14 +112,29 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String> {
         turbulence: None,
         schedule: None,
     };
-    let (art, cfg, plant) = simulate::build_plant(&spec.model, &base)?;
-    runs::check(&spec, &runs, &plant)?;
+    let (art, cfg, own) = simulate::build_plant(&spec.model, &base)?;
+    // The plant of each flight condition: the model the artifact's family gives there (what
+    // `aeroplant assemble --at` writes); without conditions, the artifact's own.
+    let plants: Vec<crate::plant::DiscretePlant> = match spec.conditions.is_empty() {
+        true => vec![own],
+        false => spec.conditions.iter().map(|c| plant_at(&spec, &art, &cfg, c)).collect::<Result<_>>()?,
+    };
+    let cond_of = |r: &Run| r.condition.as_ref().map_or(0, |c| c.0);
+    for (ci, p) in plants.iter().enumerate() {
+        let at: Vec<Run> = runs.iter().filter(|r| cond_of(r) == ci).cloned().collect();
+        runs::check(&spec, &at, p)?;
+    }
+    let plant = &plants[0];
     let names: Vec<String> = plant.outputs_signals().iter().map(|s| s.name.clone()).collect();
     let columns = Columns::new(&names, &spec.exceedance, &file)?;
     let header = table::header(&columns.names());
-    let law = match runs.iter().any(|r| r.controller == Controller::Example) {
-        false => None,
-        true => Some(example_law(&plant, &names).map_err(|e| anyhow!("{file}: controller: example: {e}"))?),
+    // The example law bound to each condition's plant (its trim).
+    let laws: Vec<Option<aeroplant_law::ControlLaw>> = match runs.iter().any(|r| r.controller == Controller::Example) {
+        false => plants.iter().map(|_| None).collect(),
+        true => plants
+            .iter()
+            .map(|p| example_law(p, &names).map(Some).map_err(|e| anyhow!("{file}: controller: example: {e}")))
+            .collect::<Result<_>>()?,
     };
     let hash = runs::campaign_hash(&spec, &runs)?;
     let dir = match &args.output {
@@ -129,16 +147,16 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String> {
     let store = Store::open(&dir, &Manifest { hash, runs: runs.len(), shard })?;
     let mine: Vec<&Run> = runs.iter().filter(|r| shard.is_none_or(|s| s.contains(r.index))).collect();
     let todo: Vec<&Run> = mine.iter().copied().filter(|r| !store.is_done(&r.id)).collect();
-    let layout = RecordLayout::from_plant(&plant, &cfg.plant_id);
+    let layout = RecordLayout::from_plant(plant, &cfg.plant_id);
     let progress = Mutex::new(Progress::new(Style::for_stderr(), todo.len()));
     let fail = |run: &Run, e: anyhow::Error| CampaignError::Run { id: run.id.clone(), message: format!("{e:#}") };
     // A run's plan on its own clone of the plant, as `simulate` sets it up.
     let plan = |run: &Run| -> Result<(crate::plant::DiscretePlant, simulate::RunPlan<'static>, u64), CampaignError> {
-        let p = plant.clone();
+        let p = plants[cond_of(run)].clone();
         let opts = SimOptions { gusts: run.gust.as_slice(), turbulence: run.turbulence.as_deref(), ..base };
         let n_steps = (run.duration_s * cfg.rate_hz).round() as u64;
         let doublets: Vec<String> = run.doublet.iter().cloned().collect();
-        let feedback: Option<simulate::Feedback<'static>> = match (run.controller, &law) {
+        let feedback: Option<simulate::Feedback<'static>> = match (run.controller, &laws[cond_of(run)]) {
             (Controller::Example, Some(l)) => {
                 let (mut bound, dt_s) = (l.clone(), p.dt_s());
                 Some(Box::new(move |_k: u64, y: &[f64], out: &mut [f64]| {
@@ -173,12 +191,13 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String> {
     let row_bytes = 8 * (plant.n_outputs() + plant.n_inputs()) + crate::defaults::CAMPAIGN_ROW_OVERHEAD_BYTES;
     let fit = crate::defaults::CAMPAIGN_BATCH_MEMORY_BYTES / (longest.max(1) as usize * row_bytes).max(1);
     let batch = args.batch.unwrap_or_else(|| crate::defaults::campaign_batch_runs(jobs)).min(fit).max(1);
-    let lockstep = batch > 1 && cfg.schedule.is_none();
+    // Runs at different conditions fly different models: they do not share a batched plant.
+    let lockstep = batch > 1 && cfg.schedule.is_none() && plants.len() == 1;
     let computed = if lockstep {
         exec::run_workers(todo.len(), jobs, max_runs()?, &progress, |q| {
             lockstep_worker(
                 q,
-                &plant,
+                plant,
                 batch,
                 |i| plan(todo[i]),
                 |i, sim| write(todo[i], sim),
@@ -291,6 +310,35 @@ fn lockstep_worker<'f>(
             }
         }
     }
+}
+
+/// The plant at flight condition `c` (a spec `conditions` entry, an `assemble --at` point): the
+/// model the artifact's family gives there, with the campaign's plant config.
+fn plant_at(
+    spec: &cspec::CampaignSpec,
+    art: &crate::artifact::ModelArtifact,
+    cfg: &crate::config::PlantSpec,
+    c: &str,
+) -> Result<crate::plant::DiscretePlant> {
+    let (file, model) = (spec.source.display(), spec.model.display());
+    let fam = art.family.as_ref().ok_or_else(|| {
+        anyhow!(
+            "{file}: conditions: the model artifact {model} has no model family (assemble it again with this version)"
+        )
+    })?;
+    let cond = crate::envelope::point::PointSpec::parse(c)
+        .and_then(|p| p.resolve(&fam.case.flight))
+        .map_err(|e| anyhow!("{file}: conditions: '{c}': {e}"))?;
+    let at = fam.at(&cond).map_err(|e| anyhow!("{file}: conditions: '{c}': {e}"))?;
+    for w in &at.warnings {
+        eprintln!("aeroplant: at {c}: {w}");
+    }
+    let plant =
+        cfg.build_plant(&at.assembled.model).map_err(|e| anyhow!("{}", e.naming(&format!("{model} at {c}"))))?;
+    if let Some(w) = crate::plant::stability::warning_line(plant.unstable_modes()) {
+        eprintln!("at {c}: {w}");
+    }
+    Ok(plant)
 }
 
 /// The example controller bound to the plant's outputs and surfaces.

@@ -287,6 +287,52 @@ fn a_directory_of_another_spec_or_shard_is_refused() {
 }
 
 #[test]
+fn runs_at_flight_conditions_are_simulate_on_the_model_assemble_at_writes() {
+    // Every run at each condition, condition by condition; each recording is byte-identical to
+    // `simulate` on the model `assemble --at` writes there (the same case and options as the
+    // campaign's model), open and closed loop.
+    let d = scratch("conditions");
+    let at = ["V=55", "V=62,altitude=800"];
+    let body = format!(
+        "conditions = [{:?}, {:?}]\nduration_s = 1.5\n[[doublet]]\nsurface = \"aileron_L\"\namplitude = 0.02\nstart = 0.2\nwidth = 0.3\n\
+         [[turbulence]]\nmodel = \"dryden\"\nlevel = \"moderate\"\nalt = 300\nseeds = [4]\ncontroller = [\"none\", \"example\"]\n",
+        at[0], at[1]
+    );
+    let sp = spec(&d, "at.toml", &body);
+    let out = d.join("out");
+    ok(&["campaign", s(&sp), "-o", s(&out), "--record", "--jobs", "2"]);
+    let table = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let rows: Vec<&str> = table.lines().collect();
+    assert_eq!(rows.len(), 1 + 2 * 3, "{table}");
+    assert!(rows[0].split(',').any(|h| h == "condition"));
+    assert!(rows[1].contains(",V=55,") && rows[4].contains("\"V=62,altitude=800\""), "{table}");
+    let listed = ok(&["campaign", s(&sp), "--list"]);
+    let case = crate::harness::root().join("config/cases/male-uav");
+    for (ci, c) in at.iter().enumerate() {
+        let m = d.join(format!("m{ci}.json"));
+        ok(&["assemble", s(&case), "--scenario", "aeroelastic", "--elastic", "2", "--at", c, "-o", s(&m)]);
+        for l in listed.lines().skip(3 * ci).take(3) {
+            let f: Vec<&str> = l.split('\t').collect();
+            let Some(cmd) = f[3].strip_prefix("aeroplant simulate ") else {
+                continue; // the closed-loop run: checked against --batch 1 and the law elsewhere
+            };
+            let placeholder = format!("<the model of `aeroplant assemble CASE --at {c}`>");
+            let args: Vec<&str> = cmd.strip_prefix(&placeholder).unwrap().split_whitespace().collect();
+            let rec = d.join(format!("{}-simulate.csv", f[0]));
+            ok(&[&["simulate", s(&m)][..], &args[..], &["-o", s(&rec)]].concat());
+            let a = std::fs::read(&rec).unwrap();
+            let b = std::fs::read(out.join("runs").join(format!("{}.csv", f[0]))).unwrap();
+            assert!(a == b, "run {} at {c} differs from `simulate` on the model of `assemble --at {c}`", f[0]);
+        }
+    }
+    // The closed-loop runs: the example law bound to each condition's own trim, so the two
+    // conditions' closed-loop rows differ from each other and the table matches --batch 1.
+    let one = d.join("one");
+    ok(&["campaign", s(&sp), "-o", s(&one), "--jobs", "1", "--batch", "1"]);
+    assert_eq!(std::fs::read(one.join("results.csv")).unwrap(), table.as_bytes());
+}
+
+#[test]
 fn bad_campaign_specs_are_one_line_errors_naming_file_and_key() {
     let d = scratch("bad");
     let cases = [
@@ -305,6 +351,7 @@ fn bad_campaign_specs_are_one_line_errors_naming_file_and_key() {
         ),
         ("duration_s = -1\n[[gust]]\nH = 9\nU = 5\n", "gust[0].duration_s: must be > 0"),
         ("duration_s = 1\n[[gust]]\nH = { from = 9, to = 107 }\nU = 5\n", "gust[0].H: a range needs 'count'"),
+        ("conditions = [\"V=55\", \"V=-3\"]\nduration_s = 1\n[[gust]]\nH = 9\nU = 5\n", "conditions[1]: 'V=-3'"),
     ];
     for (i, (body, want)) in cases.iter().enumerate() {
         let sp = spec(&d, &format!("bad{i}.toml"), body);
@@ -326,6 +373,11 @@ fn the_example_campaign_spec_is_the_thousand_run_turbulence_campaign() {
 }
 
 /// Every file under `dir` (relative path, bytes), sorted.
+/// The index of the results table's column `name` (from its header line).
+fn column(table: &str, name: &str) -> usize {
+    table.lines().next().unwrap().split(',').position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"))
+}
+
 fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     let mut out = Vec::new();
     for sub in ["rows", "runs"] {
@@ -374,7 +426,7 @@ duration_s = 0.7
     assert_eq!(want.len(), 2 * 9, "nine runs, a row and a recording each");
     let table = std::fs::read_to_string(single.join("results.csv")).unwrap();
     let steps: std::collections::BTreeSet<&str> =
-        table.lines().skip(1).map(|l| l.split(',').nth(14).unwrap()).collect();
+        table.lines().skip(1).map(|l| l.split(',').nth(column(&table, "steps")).unwrap()).collect();
     assert!(steps.len() >= 3, "runs of three lengths: {steps:?}");
     for (tag, jobs, batch) in [("one", "1", "16"), ("refill", "2", "3")] {
         let out = d.join(tag);
@@ -402,7 +454,8 @@ fn diverging_and_refused_runs_in_a_block_end_as_they_do_alone() {
     ok(&["campaign", s(&sp), "-o", s(&b), "--record", "--jobs", "1", "--batch", "8"]);
     assert!(files(&a) == files(&b), "the diverging runs differ between --batch 1 and --batch 8");
     let table = std::fs::read_to_string(a.join("results.csv")).unwrap();
-    let diverged: Vec<&str> = table.lines().skip(1).map(|l| l.split(',').nth(16).unwrap()).collect();
+    let diverged: Vec<&str> =
+        table.lines().skip(1).map(|l| l.split(',').nth(column(&table, "diverged_at")).unwrap()).collect();
     assert!(diverged[0].is_empty() && diverged[1..].iter().all(|k| !k.is_empty()), "{diverged:?}");
     assert!(diverged[1] != diverged[2] && diverged[2] != diverged[3], "{diverged:?}");
 
