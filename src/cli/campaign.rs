@@ -70,9 +70,7 @@ fn list(spec: &cspec::CampaignSpec, runs: &[Run]) -> String {
     for r in runs {
         let sim = match (r.simulate_args(spec), &r.condition) {
             (Some(a), _) => format!("aeroplant simulate {}", a.join(" ")),
-            (None, Some((_, c))) => {
-                format!("at {c}: the model `aeroplant assemble ... --at {c}` writes, {}", r.controller.as_str())
-            }
+            (None, Some((_, c))) => format!("closed loop ({}) at {c}: no simulate equivalent", r.controller.as_str()),
             (None, None) => format!("closed loop ({}): no simulate equivalent", r.controller.as_str()),
         };
         s.push_str(&format!("{}\t{}\t{}\t{sim}\n", r.id, r.kind, r.set));

@@ -314,7 +314,9 @@ fn runs_at_flight_conditions_are_simulate_on_the_model_assemble_at_writes() {
         for l in listed.lines().skip(3 * ci).take(3) {
             let f: Vec<&str> = l.split('\t').collect();
             let Some(cmd) = f[3].strip_prefix("aeroplant simulate ") else {
-                continue; // the closed-loop run: checked against --batch 1 and the law elsewhere
+                // the closed-loop run: checked against --batch 1 below and the law elsewhere
+                assert_eq!(f[3], format!("closed loop (example) at {c}: no simulate equivalent"));
+                continue;
             };
             let placeholder = format!("<the model of `aeroplant assemble CASE --at {c}`>");
             let args: Vec<&str> = cmd.strip_prefix(&placeholder).unwrap().split_whitespace().collect();
