@@ -241,12 +241,11 @@ impl LatRows {
 /// Lateral-directional (β, p, r, φ).
 pub fn lateral(d: &Derivatives, fc: &FlightCondition, r: &Reference, m: &MassProps) -> Classical {
     let v = fc.v;
-    let q_s = fc.q() * r.s.expect("S");
     let mass = m.m;
     let theta = fc.theta0_rad - fc.alpha0_rad;
     let g = fc.g;
     let rows = LatRows::new(d, fc, r, m);
-    let b2v = rows.b2v;
+    let (q_s, b2v) = (rows.q_s, rows.b2v);
 
     // Dimensional derivatives per unit mass / inertia.
     let yb = q_s * d.cy_beta / mass;

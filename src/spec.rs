@@ -590,10 +590,8 @@ pub fn prepare_gated(
             Err(e) => return Err(e.into()),
         }
     }
-    let refr = match preps.first() {
-        Some(p) => gate::reference(&l.case, p, speeds, rho)?,
-        None => return Err(bad("--lags", "no lag count could be fitted to the table".into())),
-    };
+    let no_count = || bad("--lags", "no lag count could be fitted to the table".into());
+    let refr = gate::reference(&l.case, preps.first().ok_or_else(no_count)?, speeds, rho)?;
     let reports = crate::par::map_ordered(
         preps.len(),
         None,
@@ -615,7 +613,7 @@ pub fn prepare_gated(
             best = Some((prep, report));
         }
     }
-    let (mut prep, report) = best.ok_or_else(|| bad("--lags", "no lag count could be fitted to the table".into()))?;
+    let (mut prep, report) = best.ok_or_else(no_count)?;
     if counts.len() > 1 {
         if let Some(p) = &mut prep.physics {
             p.chosen_n_lags = Some(prep.report.lag_roots.len());
